@@ -1,0 +1,51 @@
+"""The ``markerservo`` command. Each sub-command group lives in its own module."""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+from rich.console import Console
+
+from markerservo.errors import MarkerServoError
+
+app = typer.Typer(
+    name="markerservo",
+    help="Marker-based visual servoing: cameras, markers, pose, behaviours, simulator.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+err_console = Console(stderr=True, highlight=False, soft_wrap=True)
+
+
+def _register() -> None:
+    # Imported here so that `markerservo --help` stays fast and one broken group is obvious.
+    from markerservo.cli import camera, detect, markers, sim
+
+    app.add_typer(camera.app, name="camera")
+    app.add_typer(markers.app, name="markers")
+    app.add_typer(sim.app, name="sim")
+    detect.register(app)
+    sim.register(app)
+
+
+_register()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: a user error prints one line and exits 1; Ctrl-C exits 130."""
+    try:
+        app(args=argv)  # standalone: exits through SystemExit with the command's code
+    except MarkerServoError as exc:
+        err_console.print(f"[bold red]error:[/] {exc}", markup=True)
+        return 1
+    except KeyboardInterrupt:
+        err_console.print("interrupted")
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

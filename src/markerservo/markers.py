@@ -1,0 +1,220 @@
+"""Fiducial dictionaries by the names people type, and the marker Detector.
+
+OpenCV's ArucoDetector does the work (it decodes ArUco and AprilTag families alike);
+this module adds names, input checking, several dictionaries in one pass and an id filter.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from functools import cache
+from typing import Any, Literal
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from markerservo.errors import MarkerServoError
+
+ColorOrder = Literal["bgr", "rgb", "gray", "bgra", "rgba"]
+
+DEFAULT_DICTIONARY = "DICT_5X5_250"  # seed 000
+
+
+def _canonical_table() -> dict[str, int]:
+    """Every OpenCV predefined dictionary, keyed by its canonical OpenCV name."""
+    table: dict[str, int] = {}
+    for attr in dir(cv2.aruco):
+        if not attr.startswith("DICT_"):
+            continue
+        name = attr
+        if attr.startswith("DICT_APRILTAG_") or attr.startswith("DICT_ARUCO_MIP_"):
+            # OpenCV exposes both DICT_APRILTAG_36h11 and DICT_APRILTAG_36H11; keep the
+            # lower-case family spelling that the AprilTag project uses.
+            prefix, fam = attr.rsplit("_", 1)
+            name = f"{prefix}_{fam.lower()}"
+        table[name] = int(getattr(cv2.aruco, attr))
+    return table
+
+
+DICTIONARIES: dict[str, int] = _canonical_table()
+DICTIONARY_NAMES: tuple[str, ...] = tuple(sorted(DICTIONARIES))
+
+
+def _key(name: str) -> str:
+    return name.strip().upper().replace("-", "_").removeprefix("DICT_")
+
+
+_LOOKUP: dict[str, str] = {_key(n): n for n in DICTIONARIES}
+
+
+def canonical_dictionary_name(name: str) -> str:
+    """'5X5_250', 'dict_5x5_250', 'apriltag_36h11', 'tag36h11' -> the OpenCV name."""
+    key = _key(name)
+    if key.startswith("TAG") and key[3:5].isdigit():  # AprilTag's own 'tag36h11'
+        key = "APRILTAG_" + key[3:]
+    if key in _LOOKUP:
+        return _LOOKUP[key]
+    raise MarkerServoError(
+        f"unknown marker dictionary {name!r}; valid names: {', '.join(DICTIONARY_NAMES)}"
+    )
+
+
+@cache
+def get_dictionary(name: str) -> cv2.aruco.Dictionary:
+    """The OpenCV Dictionary object for any accepted spelling of its name."""
+    return cv2.aruco.getPredefinedDictionary(DICTIONARIES[canonical_dictionary_name(name)])
+
+
+def dictionary_size(name: str) -> int:
+    return int(get_dictionary(name).bytesList.shape[0])
+
+
+def marker_bits(name: str) -> int:
+    return int(get_dictionary(name).markerSize)
+
+
+def check_marker_id(dictionary: str, marker_id: int) -> None:
+    n = dictionary_size(dictionary)
+    if not 0 <= marker_id < n:
+        raise MarkerServoError(
+            f"marker id {marker_id} is not in {canonical_dictionary_name(dictionary)} (ids 0..{n - 1})"
+        )
+
+
+def marker_image(
+    dictionary: str, marker_id: int, pixels_per_bit: int = 1, border_bits: int = 1
+) -> NDArray[np.uint8]:
+    """The marker bitmap (black border included, no quiet zone), uint8 0/255.
+
+    Side = (bits + 2*border_bits) * pixels_per_bit pixels.
+    """
+    check_marker_id(dictionary, marker_id)
+    d = get_dictionary(dictionary)
+    side = (d.markerSize + 2 * border_bits) * pixels_per_bit
+    img = cv2.aruco.generateImageMarker(d, marker_id, side, borderBits=border_bits)
+    return np.asarray(img, dtype=np.uint8)
+
+
+@dataclass(frozen=True, eq=False)
+class Detection:
+    """One detected marker: corners in pixels, OpenCV order TL, TR, BR, BL."""
+
+    id: int
+    dictionary: str
+    corners: NDArray[np.float64]
+
+    @property
+    def center(self) -> NDArray[np.float64]:
+        """Intersection of the diagonals (the projected centre, exact under perspective)."""
+        p0, p1, p2, p3 = self.corners
+        d1, d2 = p2 - p0, p3 - p1
+        den = d1[0] * d2[1] - d1[1] * d2[0]
+        if abs(den) < 1e-12:
+            return np.asarray(self.corners.mean(axis=0))
+        s = ((p1[0] - p0[0]) * d2[1] - (p1[1] - p0[1]) * d2[0]) / den
+        return np.asarray(p0 + s * d1)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "dictionary": self.dictionary,
+            "corners": self.corners.round(3).tolist(),
+            "center": self.center.round(3).tolist(),
+        }
+
+
+def default_parameters() -> cv2.aruco.DetectorParameters:
+    """OpenCV parameters tuned for servoing: sub-pixel corners, small and far markers."""
+    p = cv2.aruco.DetectorParameters()
+    p.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    p.cornerRefinementWinSize = 5
+    p.cornerRefinementMaxIterations = 30
+    p.cornerRefinementMinAccuracy = 0.01
+    return p
+
+
+def to_gray(image: NDArray[Any], color: ColorOrder = "bgr") -> NDArray[np.uint8]:
+    """Any accepted image -> 8-bit gray, or a MarkerServoError saying what is wrong."""
+    if not isinstance(image, np.ndarray):
+        raise MarkerServoError(f"image must be a NumPy array, got {type(image).__name__}")
+    if image.size == 0:
+        raise MarkerServoError("image is empty")
+    if image.dtype == np.uint16:
+        image = (image >> 8).astype(np.uint8)
+    elif image.dtype != np.uint8:
+        raise MarkerServoError(f"image dtype must be uint8 or uint16, got {image.dtype}")
+    if image.ndim == 2:
+        return image
+    if image.ndim != 3:
+        raise MarkerServoError(f"image must be HxW or HxWxC, got shape {image.shape}")
+    ch = image.shape[2]
+    if ch == 1:
+        return np.ascontiguousarray(image[:, :, 0])
+    codes = {
+        ("bgr", 3): cv2.COLOR_BGR2GRAY,
+        ("rgb", 3): cv2.COLOR_RGB2GRAY,
+        ("bgra", 4): cv2.COLOR_BGRA2GRAY,
+        ("rgba", 4): cv2.COLOR_RGBA2GRAY,
+        ("bgr", 4): cv2.COLOR_BGRA2GRAY,
+        ("rgb", 4): cv2.COLOR_RGBA2GRAY,
+    }
+    code = codes.get((color, ch))
+    if code is None:
+        raise MarkerServoError(f"cannot read a {ch}-channel image as {color!r}")
+    return np.asarray(cv2.cvtColor(image, code))
+
+
+@dataclass
+class Detector:
+    """Find markers of one or more dictionaries in an image.
+
+    >>> Detector("DICT_5X5_250").detect(image)            # doctest: +SKIP
+    >>> Detector(["5X5_250", "apriltag_36h11"], ids=[0, 74])  # doctest: +SKIP
+    """
+
+    dictionaries: str | Sequence[str] = DEFAULT_DICTIONARY
+    ids: Iterable[int] | None = None
+    parameters: cv2.aruco.DetectorParameters | None = None
+    names: tuple[str, ...] = field(init=False)
+
+    def __post_init__(self) -> None:
+        dicts = (
+            [self.dictionaries] if isinstance(self.dictionaries, str) else list(self.dictionaries)
+        )
+        if not dicts:
+            raise MarkerServoError("give at least one marker dictionary")
+        self.names = tuple(dict.fromkeys(canonical_dictionary_name(d) for d in dicts))
+        self._allowed = None if self.ids is None else frozenset(int(i) for i in self.ids)
+        params = self.parameters if self.parameters is not None else default_parameters()
+        self._detector = cv2.aruco.ArucoDetector(get_dictionary(self.names[0]), params)
+        self._multi = len(self.names) > 1 and hasattr(self._detector, "detectMarkersMultiDict")
+        if self._multi:
+            self._detector.setDictionaries([get_dictionary(n) for n in self.names])
+        self._singles = [cv2.aruco.ArucoDetector(get_dictionary(n), params) for n in self.names]
+
+    def detect(self, image: NDArray[Any], color: ColorOrder = "bgr") -> list[Detection]:
+        """Detections sorted by (dictionary, id). ``color`` says how to read 3/4 channels."""
+        gray = to_gray(image, color)
+        out: list[Detection] = []
+        if self._multi:
+            corners, ids, _rej, dict_idx = self._detector.detectMarkersMultiDict(gray)
+            if ids is not None:
+                for c, i, k in zip(corners, ids.ravel(), np.asarray(dict_idx).ravel(), strict=True):
+                    self._append(out, int(i), self.names[int(k)], c)
+        else:
+            for name, det in zip(self.names, self._singles, strict=True):
+                corners, ids, _rej = det.detectMarkers(gray)
+                if ids is not None:
+                    for c, i in zip(corners, ids.ravel(), strict=True):
+                        self._append(out, int(i), name, c)
+        out.sort(key=lambda d: (self.names.index(d.dictionary), d.id))
+        return out
+
+    def _append(
+        self, out: list[Detection], marker_id: int, name: str, corners: NDArray[Any]
+    ) -> None:
+        if self._allowed is not None and marker_id not in self._allowed:
+            return
+        out.append(Detection(marker_id, name, np.asarray(corners, dtype=np.float64).reshape(4, 2)))

@@ -1,0 +1,83 @@
+"""Image -> Observation: detect, estimate poses, express them in base_link.
+
+Pure and synchronous: the simulator, the ROS nodes and the CLI all call this.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from markerservo.camera import CameraModel
+from markerservo.errors import MarkerServoError
+from markerservo.markers import DEFAULT_DICTIONARY, ColorOrder, Detection, Detector
+from markerservo.messages import MarkerObservation, Observation, Odometry
+from markerservo.pose import DEFAULT_T_BASE_CAM, MarkerPose, MarkerSizes, estimate_pose
+
+
+def to_observation(
+    pose: MarkerPose, camera: CameraModel, T_base_cam: NDArray[Any], stamp: float
+) -> MarkerObservation:
+    det = pose.detection
+    return MarkerObservation(
+        id=det.id,
+        dictionary=det.dictionary,
+        corners=det.corners,
+        corners_normalized=camera.undistort_points(det.corners),
+        T_cam_marker=pose.T_cam_marker,
+        T_base_marker=np.asarray(T_base_cam) @ pose.T_cam_marker,
+        size=pose.size,
+        reprojection_error_px=pose.reprojection_error_px,
+        stamp=stamp,
+        ambiguity=pose.ambiguity,
+    )
+
+
+@dataclass
+class Perception:
+    """Detector + camera + marker sizes + camera mounting, as one callable."""
+
+    camera: CameraModel
+    detector: Detector = field(default_factory=lambda: Detector(DEFAULT_DICTIONARY))
+    sizes: MarkerSizes = field(default_factory=MarkerSizes)
+    T_base_cam: NDArray[np.float64] = field(default_factory=lambda: DEFAULT_T_BASE_CAM.copy())
+    max_reprojection_error_px: float = 3.0
+
+    def poses(self, detections: Sequence[Detection]) -> list[MarkerPose]:
+        """Poses for detections; degenerate or NaN ones are dropped, never passed on."""
+        out = []
+        for d in detections:
+            try:
+                p = estimate_pose(d, self.camera, self.sizes.size_for(d.id))
+            except MarkerServoError:
+                continue
+            if not np.all(np.isfinite(p.T_cam_marker)) or p.T_cam_marker[2, 3] <= 0:
+                continue
+            if (
+                not math.isfinite(p.reprojection_error_px)
+                or p.reprojection_error_px > self.max_reprojection_error_px
+            ):
+                continue
+            out.append(p)
+        return out
+
+    def observe(
+        self,
+        image: NDArray[Any],
+        t: float,
+        odometry: Odometry | None = None,
+        color: ColorOrder = "bgr",
+    ) -> tuple[Observation, list[Detection]]:
+        detections = self.detector.detect(image, color)
+        markers = tuple(
+            to_observation(p, self.camera, self.T_base_cam, t) for p in self.poses(detections)
+        )
+        obs = Observation(
+            t=t, markers=markers, odometry=odometry, camera=self.camera, T_base_cam=self.T_base_cam
+        )
+        return obs, detections
