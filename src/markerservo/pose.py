@@ -64,7 +64,9 @@ def from_rvec_tvec(rvec: NDArray[Any], tvec: NDArray[Any]) -> Mat:
 
 def to_rvec_tvec(T: NDArray[Any]) -> tuple[Mat, Mat]:
     rvec, _ = cv2.Rodrigues(np.asarray(T[:3, :3], dtype=np.float64))
-    return np.asarray(rvec, dtype=np.float64).reshape(3), np.asarray(T[:3, 3], dtype=np.float64).copy()
+    return np.asarray(rvec, dtype=np.float64).reshape(3), np.asarray(
+        T[:3, 3], dtype=np.float64
+    ).copy()
 
 
 def yaw_of(T: NDArray[Any]) -> float:

@@ -4,4 +4,6 @@ from __future__ import annotations
 
 import typer
 
-app = typer.Typer(help="Printable marker sheets (PDF at true scale, or PNGs).", no_args_is_help=True)
+app = typer.Typer(
+    help="Printable marker sheets (PDF at true scale, or PNGs).", no_args_is_help=True
+)
