@@ -22,12 +22,14 @@ err_console = Console(stderr=True, highlight=False, soft_wrap=True)
 
 def _register() -> None:
     # Imported here so that `markerservo --help` stays fast and one broken group is obvious.
-    from markerservo.cli import camera, detect, markers, sim
+    from markerservo.cli import camera, detect, markers, plan, ros, sim
 
     app.add_typer(camera.app, name="camera")
     app.add_typer(markers.app, name="markers")
     app.add_typer(sim.app, name="sim")
+    app.add_typer(ros.app, name="ros")
     detect.register(app)
+    plan.register(app)
     sim.register(app)
 
 
