@@ -237,12 +237,21 @@ def estimate_pose(detection: Detection, camera: CameraModel, size: float) -> Mar
     n, rvecs, tvecs, _errs = cv2.solvePnPGeneric(
         obj, xy.reshape(4, 1, 2), np.eye(3), None, flags=cv2.SOLVEPNP_IPPE_SQUARE
     )
-    if n == 0:
-        raise MarkerServoError(f"no pose found for marker {detection.id} (degenerate corners)")
     sols = []
     for rv, tv in zip(rvecs, tvecs, strict=False):
+        if not (np.all(np.isfinite(rv)) and np.all(np.isfinite(tv))):
+            continue  # IPPE's decomposition can go NaN on an exactly fronto-parallel square
         T = from_rvec_tvec(rv, tv)
         sols.append((reprojection_error(camera, T, size, corners), T))
+    if n > 0 and not sols:
+        # Iterative LM has no such singularity; it gives one solution, no alternative.
+        ok, rv, tv = cv2.solvePnP(obj, xy.reshape(4, 1, 2), np.eye(3), None)
+        if ok and np.all(np.isfinite(rv)) and np.all(np.isfinite(tv)) and float(tv[2, 0]) > 0:
+            T = from_rvec_tvec(rv, tv)
+            sols.append((reprojection_error(camera, T, size, corners), T))
+    sols = [s for s in sols if math.isfinite(s[0])]
+    if not sols:
+        raise MarkerServoError(f"no pose found for marker {detection.id} (degenerate corners)")
     sols.sort(key=lambda s: s[0])
     best_err, best = sols[0]
     alt_err, alt = sols[1] if len(sols) > 1 else (math.inf, None)

@@ -1,0 +1,83 @@
+"""Real photographs of AprilTag 36h11 tags (../shared/data/real/apriltag, see its README)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from markerservo.camera import CameraModel
+from markerservo.markers import Detector
+from markerservo.pose import estimate_poses
+
+TAG_SIZE = 0.065
+KNOWN_IDS = {22, 24, 58, 60, 82, 85, 144, 198, 318, 328, 387}
+# The union of two reference detectors per photo (data README): the tags known present.
+PRESENT = {
+    "test_image.png": {60, 82, 318, 328, 387},
+    "test_image_multiple_01.png": {24, 58, 85, 144},
+    "test_image_multiple_02.png": {22, 24, 85, 144, 198},
+    "test_image_multiple_03.png": {22, 24, 58, 85, 144},
+    "test_image_multiple_04.png": {24, 58, 85, 144, 198},
+    "test_image_multiple_05.png": {22, 24, 85, 198},
+    "test_image_multiple_06.png": {58, 85, 144, 198},
+    "test_image_multiple_07.png": {22, 24, 58, 85, 144, 198},
+    "test_image_multiple_08.png": {85, 144, 198},
+    "test_image_multiple_09.png": {22, 85, 144},
+    "test_image_multiple_10.png": {24, 58, 85, 198},
+}
+K_SINGLE = [336.7755634193813, 0, 333.3575643300718, 0, 336.02729840829176, 212.77376312080065]
+K_MULTI = [338.563277422543, 0, 336.45495347495824, 0, 338.939280638548, 230.486982216255]
+
+
+def camera_for(name: str) -> CameraModel:
+    k = K_SINGLE if name == "test_image.png" else K_MULTI
+    K = np.array([k[0:3], k[3:6], [0.0, 0.0, 1.0]])
+    return CameraModel(K, np.zeros(5), 640, 480, name=name)
+
+
+@pytest.fixture(scope="module")
+def results(real_data: Path) -> dict[str, list]:
+    folder = real_data / "apriltag"
+    det = Detector("apriltag_36h11")
+    out = {}
+    for name in PRESENT:
+        img = cv2.imread(str(folder / name), cv2.IMREAD_UNCHANGED)
+        assert img is not None, name
+        out[name] = det.detect(img)
+    return out
+
+
+def test_at_least_46_of_the_48_known_tags_are_found(results: dict[str, list]) -> None:
+    total = sum(len(v) for v in PRESENT.values())
+    assert total == 48
+    found = sum(len(PRESENT[n] & {d.id for d in dets}) for n, dets in results.items())
+    assert found >= 46, f"found {found}/48"
+
+
+def test_no_false_ids(results: dict[str, list]) -> None:
+    seen = {d.id for dets in results.values() for d in dets}
+    assert seen <= KNOWN_IDS, f"false ids {sorted(seen - KNOWN_IDS)}"
+    for name, dets in results.items():
+        ids = [d.id for d in dets]
+        assert len(ids) == len(set(ids)), f"{name}: a tag reported twice"
+
+
+def test_poses_with_the_given_intrinsics(results: dict[str, list]) -> None:
+    errors = []
+    for name, dets in results.items():
+        cam = camera_for(name)
+        poses = estimate_poses(dets, cam, TAG_SIZE)
+        assert len(poses) == len(dets)
+        for p in poses:
+            assert np.all(np.isfinite(p.T_cam_marker)), (name, p.id)
+            assert 0.1 < p.T_cam_marker[2, 3] < 3.0, (name, p.id)  # tags on a desk, in front
+            # Close, large tags (60-90 px) reproject worst (3.5 px): paper not flat or
+            # residual lens distortion in these "undistorted" photos.
+            assert p.reprojection_error_px < 4.0, (name, p.id, p.reprojection_error_px)
+            errors.append(p.reprojection_error_px)
+            # the marker faces the camera: its z axis points back towards it
+            assert p.T_cam_marker[:3, 2] @ p.tvec < 0, (name, p.id)
+    assert float(np.median(errors)) < 0.5
