@@ -83,6 +83,29 @@ def check_marker_id(dictionary: str, marker_id: int) -> None:
         )
 
 
+def parse_ids(spec: str) -> list[int]:
+    """'0-9,74' -> [0, 1, ..., 9, 74] (inclusive ranges, order kept, duplicates dropped)."""
+    ids: dict[int, None] = {}
+    try:
+        for part in (p.strip() for p in spec.split(",")):
+            if not part:
+                continue
+            if "-" in part[1:]:
+                lo, hi = (int(v) for v in part.split("-", 1))
+                if lo > hi:
+                    raise ValueError(part)
+                ids.update(dict.fromkeys(range(lo, hi + 1)))
+            else:
+                ids[int(part)] = None
+    except ValueError as exc:
+        raise MarkerServoError(
+            f"cannot read marker ids {spec!r}; write e.g. '7' or '0-9,74' (ranges inclusive)"
+        ) from exc
+    if not ids or min(ids) < 0:
+        raise MarkerServoError(f"marker ids {spec!r}: give at least one id, none negative")
+    return list(ids)
+
+
 def marker_image(
     dictionary: str, marker_id: int, pixels_per_bit: int = 1, border_bits: int = 1
 ) -> NDArray[np.uint8]:
