@@ -1,0 +1,453 @@
+"""The run recorder: one object taps every stage and writes the run directory.
+
+Files (DESIGN.md, issue "The run directory"):
+
+- ``video.mp4``      H.264 camera feed with the overlay (see :mod:`.overlay`)
+- ``errors.png``     distance and heading error over time (seed 000's required plot)
+- ``commands.png``   v (vy) and omega over time, with the limits
+- ``trajectory.png`` top view: robot path, markers, obstacles, goal
+- ``metrics.json``   outcome and numbers (never NaN: missing values are ``null``)
+- ``events.jsonl``   one JSON object per line, written and flushed as it happens
+
+The recorder is a shell around plain data: callers hand it numbers, images and strings,
+never simulator or behaviour objects. ``close`` is safe in a ``finally:`` after Ctrl-C.
+
+>>> rec = RunRecorder("runs/chase-000", behavior="chase", scene="corridor", seed=0, fps=30)
+>>> try:                                                  # doctest: +SKIP
+...     for step in loop:
+...         rec.sample(t, state=s, command=(v, 0, w), telemetry=tel, detected=seen)
+...         rec.frame(t, annotated)
+...     metrics = rec.close(success=True, reason="stopped at the marker")
+... finally:
+...     rec.close(success=False, reason="interrupted by user", interrupted=True)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+import warnings
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from functools import partial
+from pathlib import Path
+from typing import IO, Any
+
+import cv2
+import numpy as np
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
+
+from markerservo.errors import MarkerServoError
+from markerservo.report import plots
+from markerservo.report.data import (
+    MarkerPlacement,
+    Sample,
+    SceneGeometry,
+    Series,
+    json_safe,
+    last_finite,
+    path_length,
+    polygon,
+)
+from markerservo.report.overlay import CommandLike, command_tuple
+from markerservo.report.video import VideoWriter
+
+VIDEO = "video.mp4"
+ERRORS = "errors.png"
+COMMANDS = "commands.png"
+TRAJECTORY = "trajectory.png"
+METRICS = "metrics.json"
+EVENTS = "events.jsonl"
+# Everything a run may leave behind; a new run in the same directory removes these first so
+# an old plot can never pass for a new one.
+KNOWN_OUTPUTS = (VIDEO, ERRORS, COMMANDS, TRAJECTORY, METRICS, EVENTS, "map.png")
+DEFAULT_GOAL_STATES = frozenset({"STOPPED", "DONE"})
+INTERRUPTED_REASON = "interrupted by user"
+
+FigureHook = Callable[[Figure, "RunRecorder"], None]
+
+
+class RunRecorder:
+    """Collect one run and write its directory.
+
+    ``out_dir`` is created; the files of an earlier run there (the names above, plus any
+    listed under ``files`` in its ``metrics.json``) are deleted first, other files are left.
+    ``limits`` are drawn on ``commands.png`` (keys ``v_max``, ``vy_max``, ``w_max``,
+    ``v_min``) and copied into ``metrics.json``. ``t_start`` is the clock value at which the
+    run starts (0 in the simulator; the first stamp on a live robot): ``sim_time_s`` and
+    ``time_to_goal_s`` are measured from it.
+    """
+
+    def __init__(
+        self,
+        out_dir: str | Path,
+        *,
+        behavior: str,
+        scene: str,
+        seed: int,
+        fps: float,
+        video: bool = True,
+        limits: Mapping[str, float] | None = None,
+        goal_states: Iterable[str] = DEFAULT_GOAL_STATES,
+        distance_tolerance_m: float | None = 0.05,
+        heading_tolerance_rad: float | None = math.radians(10.0),
+        t_start: float = 0.0,
+    ) -> None:
+        if not (math.isfinite(fps) and fps > 0):
+            raise MarkerServoError(f"recorder frame rate must be positive, got {fps!r}")
+        self.out_dir = Path(out_dir)
+        if self.out_dir.exists() and not self.out_dir.is_dir():
+            raise MarkerServoError(f"run directory {self.out_dir} exists and is not a directory")
+        try:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise MarkerServoError(f"cannot create run directory {self.out_dir}: {exc}") from exc
+        self._clear_previous_run()
+        self.behavior = str(behavior)
+        self.scene = str(scene)
+        self.seed = int(seed)
+        self.fps = float(fps)
+        self.limits = dict(limits or {})
+        self.goal_states = frozenset(goal_states)
+        self.distance_tolerance_m = distance_tolerance_m
+        self.heading_tolerance_rad = heading_tolerance_rad
+        self.t_start = float(t_start)
+        self.samples: list[Sample] = []
+        self.geometry = SceneGeometry()
+        self._figure_hooks: dict[str, FigureHook] = {}
+        self._images: dict[str, NDArray[np.uint8]] = {}
+        self._t0_wall = time.monotonic()
+        self._last_t = self.t_start
+        self._last_state: str | None = None
+        self._metrics: dict[str, Any] | None = None
+        self._video: VideoWriter | None = (
+            VideoWriter(self.out_dir / VIDEO, self.fps) if video else None
+        )
+        self._last_frame_shape: tuple[int, int] | None = None
+        # line-buffered: every event is a complete line on disk as soon as it is written
+        self._events: IO[str] | None = open(  # noqa: SIM115 - closed in close()
+            self.out_dir / EVENTS, "w", encoding="utf-8", buffering=1
+        )
+        self.event(self.t_start, "start", behavior=self.behavior, scene=self.scene, seed=self.seed)
+
+    # -- input -----------------------------------------------------------------------------
+
+    def _clear_previous_run(self) -> None:
+        names = set(KNOWN_OUTPUTS)
+        old = self.out_dir / METRICS
+        try:
+            listed = json.loads(old.read_text(encoding="utf-8")).get("files", [])
+            names.update(
+                str(n) for n in listed if isinstance(n, str) and "/" not in n and "\\" not in n
+            )
+        except (OSError, ValueError, AttributeError):
+            pass
+        for name in names:
+            (self.out_dir / name).unlink(missing_ok=True)
+
+    def _check_open(self) -> None:
+        if self._metrics is not None:
+            raise MarkerServoError(f"run {self.out_dir} is closed; start a new RunRecorder")
+
+    def frame(self, t: float, image_bgr: NDArray[Any]) -> None:
+        """Append one (already annotated) video frame; ignored with ``video=False``."""
+        self._check_open()
+        self._last_frame_shape = (int(np.shape(image_bgr)[1]), int(np.shape(image_bgr)[0]))
+        if self._video is not None:
+            self._video.write(image_bgr)
+
+    def sample(
+        self,
+        t: float,
+        *,
+        state: str,
+        command: CommandLike,
+        telemetry: Mapping[str, float | None] | None = None,
+        detected: bool = False,
+        robot_pose: Sequence[float] | None = None,
+        odometry_pose: Sequence[float] | None = None,
+    ) -> None:
+        """One control step. ``command`` is a :class:`Command`, (v, w) or (v, vy, w).
+
+        ``telemetry`` carries the behaviour's numbers (``distance_error_m``,
+        ``heading_error_rad``, anything else); None/NaN means "not known at this step".
+        ``robot_pose`` is ground truth (x, y, theta), used only for the top-view plot.
+        A change of ``state`` is written to ``events.jsonl`` as a ``state`` event.
+        """
+        self._check_open()
+        v, vy, w = command_tuple(command)
+        tel = {str(k): (math.nan if x is None else float(x)) for k, x in (telemetry or {}).items()}
+        s = Sample(
+            t=float(t),
+            state=str(state),
+            v=v,
+            vy=vy,
+            w=w,
+            telemetry=tel,
+            detected=bool(detected),
+            robot_pose=_pose3(robot_pose),
+            odometry_pose=_pose3(odometry_pose),
+        )
+        self.samples.append(s)
+        if math.isfinite(s.t):
+            self._last_t = max(self._last_t, s.t)
+        if s.state != self._last_state:
+            self.event(s.t, "state", **{"from": self._last_state, "to": s.state})
+            self._last_state = s.state
+
+    def event(self, t: float, kind: str, **data: Any) -> None:
+        """Write ``{"t": t, "kind": kind, **data}`` as one line of ``events.jsonl`` now."""
+        if self._events is None:
+            return
+        self._last_t = max(self._last_t, float(t)) if math.isfinite(t) else self._last_t
+        line = json.dumps(json_safe({"t": t, "kind": kind, **data}), allow_nan=False)
+        self._events.write(line + "\n")
+
+    def set_scene_geometry(
+        self,
+        markers: Iterable[Sequence[float]] = (),
+        obstacles: Iterable[Any] = (),
+        goal: Sequence[float] | None = None,
+        walls: Iterable[Any] = (),
+    ) -> None:
+        """World geometry for ``trajectory.png``.
+
+        ``markers``: (id, x, y, yaw) or (id, x, y, yaw, size); yaw is the direction the face
+        looks. ``obstacles``: polygons (lists of (x, y)) or rects (xmin, ymin, xmax, ymax).
+        ``walls``: polylines (lists of (x, y)) or segments ((x0, y0), (x1, y1)).
+        ``goal``: (x, y) or (x, y, heading).
+        """
+        try:
+            self.geometry.markers = [
+                MarkerPlacement(
+                    int(m[0]), float(m[1]), float(m[2]), float(m[3]), *(float(x) for x in m[4:5])
+                )
+                for m in markers
+            ]
+            self.geometry.obstacles = [polygon(o) for o in obstacles]
+            self.geometry.walls = [polygon(w) for w in walls]
+        except (ValueError, TypeError, IndexError) as exc:
+            raise MarkerServoError(f"bad scene geometry for the trajectory plot: {exc}") from exc
+        if goal is None:
+            self.geometry.goal = None
+        else:
+            g = [float(x) for x in goal]
+            if len(g) not in (2, 3):
+                raise MarkerServoError(f"the goal is (x, y) or (x, y, heading), got {goal!r}")
+            self.geometry.goal = (g[0], g[1], g[2] if len(g) == 3 else None)
+
+    def set_planned_path(self, points: Sequence[Sequence[float]] | None) -> None:
+        """The planner's path (world x, y); drawn dashed on ``trajectory.png``."""
+        if points is None or len(points) == 0:
+            self.geometry.planned_path = None
+            return
+        try:
+            self.geometry.planned_path = polygon(np.asarray(points, dtype=np.float64)[:, :2])
+        except (ValueError, IndexError) as exc:
+            raise MarkerServoError(f"a planned path is a list of (x, y) points: {exc}") from exc
+
+    def add_figure(self, name: str, draw: FigureHook) -> None:
+        """Also write ``name`` (a ``.png`` in the run directory) at close: ``draw(fig, rec)``
+        fills an empty :class:`Figure`, e.g. ``map.png`` for overhead navigation."""
+        self._figure_hooks[_png_name(name)] = draw
+
+    def add_image(self, name: str, image_bgr: NDArray[Any]) -> None:
+        """Also write an image the caller rendered itself (BGR) as ``name`` at close."""
+        self._images[_png_name(name)] = np.asarray(image_bgr).copy()
+
+    # -- output ----------------------------------------------------------------------------
+
+    @property
+    def closed(self) -> bool:
+        return self._metrics is not None
+
+    def series(self) -> Series:
+        return Series.of(self.samples)
+
+    def metrics(
+        self,
+        *,
+        success: bool,
+        reason: str,
+        interrupted: bool = False,
+        extra: Mapping[str, Any] | None = None,
+    ) -> dict[str, Any]:
+        """The metrics of the samples so far (pure: writes nothing)."""
+        s = self.series()
+        t_goal = None
+        if success:
+            idx = [i for i, st in enumerate(s.states) if st in self.goal_states]
+            t_goal = float(s.t[idx[0]]) - self.t_start if idx else None
+        sim_time = float(s.t[-1]) - self.t_start if len(s.t) else 0.0
+        heading = last_finite(s.heading_error_rad)
+        m: dict[str, Any] = {
+            "behavior": self.behavior,
+            "scene": self.scene,
+            "seed": self.seed,
+            "success": bool(success),
+            "reason": reason,
+            "interrupted": bool(interrupted),
+            "sim_time_s": sim_time,
+            "wall_time_s": time.monotonic() - self._t0_wall,
+            "time_to_goal_s": t_goal,
+            "final_distance_error_m": last_finite(s.distance_error_m),
+            "final_heading_error_deg": None if heading is None else math.degrees(heading),
+            "detection_rate": float(np.mean(s.detected)) if len(s.detected) else 0.0,
+            "frames": len(self.samples),
+            "video_frames": self._video.frames if self._video is not None else 0,
+            "final_state": s.states[-1] if s.states else None,
+            "driven_path_length_m": path_length(s.xy),
+        }
+        if self.geometry.planned_path is not None:
+            m["planned_path_length_m"] = path_length(self.geometry.planned_path)
+        if self.limits:
+            m["limits"] = dict(self.limits)
+        m.update(extra or {})
+        return m
+
+    def close(
+        self,
+        *,
+        success: bool,
+        reason: str = "",
+        extra_metrics: Mapping[str, Any] | None = None,
+        interrupted: bool = False,
+    ) -> dict[str, Any]:
+        """Finish the video, write the plots and ``metrics.json``; return the metrics.
+
+        Idempotent: a second call returns the first call's metrics and writes nothing, so
+        the normal path and a ``finally:`` can both call it. Every file is attempted even if
+        one fails; the first failure is re-raised afterwards (not when ``interrupted``, so a
+        Ctrl-C is never masked) and listed under ``report_errors`` in the metrics.
+        """
+        if self._metrics is not None:
+            return self._metrics
+        if interrupted and not reason:
+            reason = INTERRUPTED_REASON
+        failures: list[tuple[str, BaseException]] = []
+        written: list[str] = []
+
+        def attempt(name: str, fn: Callable[[], None]) -> None:
+            try:
+                fn()
+                written.append(name)
+            except Exception as exc:
+                failures.append((name, exc))
+
+        if self._video is not None:
+            attempt(VIDEO, self._finish_video)
+        s = self.series()
+        m = self.metrics(
+            success=success, reason=reason, interrupted=interrupted, extra=extra_metrics
+        )
+        title = f"{self.behavior} · {self.scene} · seed {self.seed}"
+        t_goal = m["time_to_goal_s"]
+        t_goal_abs = None if t_goal is None else float(t_goal) + self.t_start
+        attempt(
+            ERRORS,
+            lambda: self._save(
+                plots.errors_figure(
+                    s,
+                    title=title,
+                    distance_tolerance_m=self.distance_tolerance_m,
+                    heading_tolerance_rad=self.heading_tolerance_rad,
+                    time_to_goal_s=t_goal_abs,
+                ),
+                ERRORS,
+            ),
+        )
+        attempt(
+            COMMANDS,
+            lambda: self._save(
+                plots.commands_figure(
+                    s, title=title, limits=self.limits, time_to_goal_s=t_goal_abs
+                ),
+                COMMANDS,
+            ),
+        )
+        attempt(
+            TRAJECTORY,
+            lambda: self._save(plots.trajectory_figure(s, self.geometry, title=title), TRAJECTORY),
+        )
+        for name, hook in self._figure_hooks.items():
+            attempt(name, partial(self._run_hook, name, hook))
+        for name, img in self._images.items():
+            attempt(name, partial(self._write_image, name, img))
+        self.event(
+            self._last_t,
+            "end",
+            success=bool(success),
+            reason=reason,
+            interrupted=bool(interrupted),
+        )
+        if self._events is not None:
+            self._events.close()
+            self._events = None
+        written.append(EVENTS)
+        if failures:
+            m["report_errors"] = {n: f"{type(e).__name__}: {e}" for n, e in failures}
+        m["files"] = [*written, METRICS]
+        m["wall_time_s"] = time.monotonic() - self._t0_wall
+        safe = json_safe(m)
+        text = json.dumps(safe, indent=2, allow_nan=False)
+        (self.out_dir / METRICS).write_text(text + "\n", encoding="utf-8")
+        self._metrics = safe
+        if failures:
+            name, exc = failures[0]
+            if interrupted:
+                warnings.warn(f"could not write {name}: {exc}", RuntimeWarning, stacklevel=2)
+            else:
+                raise exc
+        return safe
+
+    def _finish_video(self) -> None:
+        assert self._video is not None
+        if self._video.frames == 0:
+            # keep the directory complete (a run stopped before its first frame still has a
+            # playable video): one dark card saying so, at the last known frame size
+            w, h = self._last_frame_shape or (640, 480)
+            card = np.full((h, w, 3), 32, dtype=np.uint8)
+            cv2.putText(
+                card,
+                "no camera frames recorded",
+                (20, h // 2),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                0.7,
+                (230, 230, 230),
+                1,
+                cv2.LINE_AA,
+            )
+            self._video.write(card)
+        self._video.close()
+
+    def _save(self, fig: Figure, name: str) -> None:
+        plots.save(fig, self.out_dir / name)
+
+    def _run_hook(self, name: str, hook: FigureHook) -> None:
+        fig = Figure(figsize=(8, 7), dpi=plots.DPI, layout="constrained")
+        hook(fig, self)
+        self._save(fig, name)
+
+    def _write_image(self, name: str, img: NDArray[Any]) -> None:
+        if not cv2.imwrite(str(self.out_dir / name), img):
+            raise MarkerServoError(f"could not write image {self.out_dir / name}")
+
+
+def _pose3(p: Sequence[float] | None) -> tuple[float, float, float] | None:
+    if p is None:
+        return None
+    vals = [float(x) for x in p]
+    if len(vals) == 2:
+        vals.append(math.nan)
+    if len(vals) != 3:
+        raise MarkerServoError(f"a planar pose is (x, y, theta), got {p!r}")
+    return (vals[0], vals[1], vals[2])
+
+
+def _png_name(name: str) -> str:
+    if "/" in name or "\\" in name or not name.endswith(".png"):
+        raise MarkerServoError(f"an extra figure is a file name ending in .png, got {name!r}")
+    if name in KNOWN_OUTPUTS and name != "map.png":
+        raise MarkerServoError(f"{name} is one of the recorder's own files; pick another name")
+    return name
