@@ -1,0 +1,830 @@
+"""Camera calibration files: ROS camera_info YAML, OpenCV FileStorage, MATLAB .mat, JSON.
+
+Files are recognised by their content, not their extension; the extension only chooses the
+format when saving (``.yaml`` ROS, ``.yml``/``.xml`` OpenCV, ``.json``, ``.mat`` MATLAB).
+Everything a file can get wrong becomes one ``MarkerServoError`` naming the file.
+
+Conventions (all models use OpenCV's: 0-based principal point, dist = k1 k2 p1 p2 [k3 ...]):
+
+- ROS ``camera_calibration`` (``ost.yaml``): distortion_model ``plumb_bob`` (5 coefficients),
+  ``rational_polynomial`` (8) or ``equidistant`` (4, OpenCV fisheye). ROS pixels are 0-based.
+- MATLAB (``cameraIntrinsicsToOpenCV``): pixels are 1-based, so cx_cv = cx_matlab - 1; older
+  releases store ``IntrinsicMatrix`` = K'; RadialDistortion [k1 k2 (k3)] and
+  TangentialDistortion [p1 p2] become (k1, k2, p1, p2, k3); ImageSize is [height width].
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import re
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import yaml
+from numpy.typing import NDArray
+
+from markerservo.camera import CameraModel
+from markerservo.errors import MarkerServoError
+
+FORMATS: dict[str, str] = {
+    "ros-yaml": "ROS camera_info YAML",
+    "ros-camera-info": "ROS CameraInfo message YAML (ros2 topic echo)",
+    "opencv-yaml": "OpenCV FileStorage YAML",
+    "opencv-xml": "OpenCV FileStorage XML",
+    "matlab": "MATLAB .mat",
+    "json": "markerservo JSON",
+}
+
+#: Which format ``save_camera`` writes for an extension.
+SAVE_EXTENSIONS: dict[str, str] = {
+    ".yaml": "ros-yaml",
+    ".yml": "opencv-yaml",
+    ".xml": "opencv-xml",
+    ".json": "json",
+    ".mat": "matlab",
+}
+_SAVE_FORMATS = ("ros-yaml", "opencv-yaml", "opencv-xml", "json", "matlab")
+
+# Calibration files are a few kB; a text limit keeps a hostile file from eating memory.
+# (MATLAB objects carry per-view extrinsics and keypoints, so they get more room.)
+MAX_TEXT_BYTES = 4 * 1024 * 1024
+MAX_MAT_BYTES = 64 * 1024 * 1024
+
+_ROS_MODELS: dict[str, str] = {
+    "plumb_bob": "plumb_bob",
+    "rational_polynomial": "plumb_bob",  # OpenCV's 8-coefficient form of the same model
+    "equidistant": "fisheye",
+    "fisheye": "fisheye",
+}
+_MATLAB_CLASSES = ("cameraParameters", "cameraIntrinsics")
+_OPENCV_K_NAMES = ("camera_matrix", "cameraMatrix", "K", "intrinsics")
+_OPENCV_D_NAMES = ("distortion_coefficients", "dist_coeffs", "distCoeffs", "D", "dist")
+
+
+@dataclass(frozen=True)
+class CameraFileInfo:
+    """Where a camera model came from: the file, the format it was read as, and a detail."""
+
+    path: Path
+    format: str
+    detail: str = ""
+
+    @property
+    def description(self) -> str:
+        return FORMATS.get(self.format, self.format)
+
+
+def _err(path: Path, what: str) -> MarkerServoError:
+    return MarkerServoError(f"{path}: {what}")
+
+
+# --- reading -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Sniffed:
+    format: str
+    text: str = ""
+    doc: Any = None  # the parsed YAML/JSON document, when parsing was needed to decide
+
+
+def _read_bytes(path: Path) -> bytes:
+    if not path.exists():
+        raise _err(path, "no such file; check the path to the calibration file")
+    if not path.is_file():
+        raise _err(path, "is not a file (a directory?); give a calibration file")
+    size = path.stat().st_size
+    limit = MAX_MAT_BYTES if path.suffix.lower() == ".mat" else MAX_TEXT_BYTES
+    if size > limit:
+        raise _err(path, f"is {size} bytes, too large for a calibration file (limit {limit})")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise _err(path, f"cannot be read ({exc.strerror or exc})") from None
+    if not data.strip():
+        raise _err(
+            path, "is empty; expected a camera calibration (ROS/OpenCV YAML, XML, .mat, JSON)"
+        )
+    return data
+
+
+def _is_matlab(data: bytes) -> bool:
+    # v5/v7 files start with a text header "MATLAB 5.0 MAT-file"; v7.3 is HDF5 with that
+    # header in its 512-byte user block.
+    return data.startswith(b"MATLAB") or data[:8] == b"\x89HDF\r\n\x1a\n"
+
+
+class _NoAliasLoader(yaml.SafeLoader):
+    """safe_load that refuses aliases: no calibration needs them, and alias expansion is
+    how a "billion laughs" YAML bomb turns a few hundred bytes into gigabytes."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.YAMLError(
+                f"YAML aliases (*{event.anchor}) are not allowed in calibration files "
+                f"(line {event.start_mark.line + 1})"
+            )
+        return super().compose_node(parent, index)
+
+
+def _load_yaml(text: str, path: Path) -> Any:
+    try:
+        docs = [d for d in yaml.load_all(text, Loader=_NoAliasLoader) if d is not None]
+    except yaml.YAMLError as exc:
+        why = " ".join(str(exc).replace('"<unicode string>", ', "").split())
+        raise _err(path, f"is not valid YAML: {why}") from None
+    except RecursionError:
+        raise _err(path, "YAML is nested too deeply to be a calibration file") from None
+    if not docs:
+        raise _err(path, "YAML holds no data; expected a camera calibration")
+    # `ros2 topic echo` ends each message with '---'; take the first document.
+    return docs[0]
+
+
+def _sniff(path: Path, data: bytes) -> _Sniffed:
+    if _is_matlab(data):
+        return _Sniffed("matlab")
+    head = data[:8192]
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        text = ""
+    if b"\0" in head or not text:
+        if path.suffix.lower() == ".mat":
+            return _Sniffed("matlab")  # e.g. a header-less v4 MAT-file; matio decides
+        raise _err(
+            path,
+            "is a binary file, not a camera calibration "
+            "(supported: ROS/OpenCV YAML, OpenCV XML, MATLAB .mat, JSON)",
+        )
+    body = text.lstrip()
+    if body.startswith("<"):
+        if "<!DOCTYPE" in body or "<!ENTITY" in body:
+            raise _err(path, "XML with a DOCTYPE/ENTITY declaration is not accepted")
+        if "<opencv_storage" not in body:
+            raise _err(path, "is XML but not OpenCV FileStorage (no <opencv_storage> root)")
+        return _Sniffed("opencv-xml", text)
+    if body.startswith("{") or body.startswith("["):
+        return _Sniffed("json", text)
+    first = body.splitlines()[0] if body else ""
+    # OpenCV 4 writes "%YAML:1.0" (not YAML PyYAML accepts), OpenCV 5 "%YAML 1.2"; both tag
+    # matrices with !!opencv-matrix.
+    if first.startswith("%YAML:") or "!!opencv-" in text:
+        return _Sniffed("opencv-yaml", text)
+    if first.startswith("%YAML"):
+        return _Sniffed("opencv-yaml", text)
+    doc = _load_yaml(text, path)
+    if not isinstance(doc, Mapping):
+        raise _err(path, "YAML is not a mapping of calibration fields")
+    keys = set(_normalise_keys(doc))
+    if "camera_matrix" in keys:
+        return _Sniffed("ros-yaml", text, doc)
+    if {"k", "K"} & keys and ({"d", "D", "distortion_model"} & keys):
+        return _Sniffed("ros-camera-info", text, doc)
+    raise _err(
+        path,
+        "YAML does not look like a camera calibration: found keys "
+        f"{sorted(map(str, keys))[:12]}, expected camera_matrix (ROS/OpenCV) or k/d (CameraInfo)",
+    )
+
+
+def detect_format(path: str | Path) -> str:
+    """The format of a calibration file by its content: one of ``FORMATS``."""
+    p = Path(path)
+    return _sniff(p, _read_bytes(p)).format
+
+
+def load_camera(path: str | Path) -> CameraModel:
+    """Load any supported calibration file (recognised by content)."""
+    return read_camera(path)[0]
+
+
+def read_camera(path: str | Path) -> tuple[CameraModel, CameraFileInfo]:
+    """Load a calibration file and say which format it was read as."""
+    p = Path(path)
+    sniffed = _sniff(p, _read_bytes(p))
+    try:
+        if sniffed.format == "matlab":
+            camera, detail = _read_matlab(p)
+        elif sniffed.format in ("opencv-yaml", "opencv-xml"):
+            camera, detail = _read_opencv(p, sniffed.text)
+        elif sniffed.format == "json":
+            camera, detail = _read_json(p, sniffed.text)
+        elif sniffed.format == "ros-yaml":
+            camera, detail = _read_ros(p, sniffed.doc)
+        else:
+            camera, detail = _read_ros_msg(p, sniffed.doc)
+    except MarkerServoError as exc:
+        msg = str(exc)
+        if msg.startswith(f"{p}:"):
+            raise
+        raise _err(p, f"{msg} (read as {FORMATS[sniffed.format]})") from None
+    return camera, CameraFileInfo(p, sniffed.format, detail)
+
+
+# --- value helpers ---------------------------------------------------------------------
+
+
+def _normalise_keys(doc: Mapping[Any, Any]) -> dict[str, Any]:
+    # Lenient about OCR/hand-typed spellings like "image height" or "camera-matrix".
+    return {re.sub(r"[\s\-]+", "_", str(k).strip()): v for k, v in doc.items()}
+
+
+def _number(value: Any, label: str) -> float:
+    if isinstance(value, bool) or value is None:
+        raise MarkerServoError(f"{label} is {value!r}, not a number")
+    if isinstance(value, int | float | np.integer | np.floating):
+        return float(value)
+    if isinstance(value, str):
+        try:
+            return float(value)  # e.g. "1e-05", which YAML 1.1 reads as a string
+        except ValueError:
+            pass
+    raise MarkerServoError(f"{label} is {value!r}, not a number")
+
+
+def _numbers(values: Any, label: str) -> NDArray[np.float64]:
+    if isinstance(values, str | bytes | Mapping) or not hasattr(values, "__iter__"):
+        raise MarkerServoError(f"{label} must be a list of numbers, got {values!r:.60}")
+    return np.array([_number(v, f"{label}[{i}]") for i, v in enumerate(values)], dtype=np.float64)
+
+
+def _ros_matrix(value: Any, label: str) -> NDArray[np.float64]:
+    """A ROS/OpenCV {rows, cols, data} mapping (or a plain list) -> 2-D array."""
+    if isinstance(value, Mapping):
+        m = _normalise_keys(value)
+        missing = [k for k in ("rows", "cols", "data") if k not in m]
+        if missing:
+            raise MarkerServoError(
+                f"{label} needs rows, cols and data; missing {', '.join(missing)}"
+            )
+        rows = _count(m["rows"], f"{label}.rows")
+        cols = _count(m["cols"], f"{label}.cols")
+        data = _numbers(m["data"], f"{label}.data")
+        if rows * cols != data.size:
+            raise MarkerServoError(
+                f"{label} says {rows}x{cols} = {rows * cols} values but data has {data.size}"
+            )
+        return data.reshape(rows, cols)
+    if isinstance(value, list) and value and all(isinstance(r, list) for r in value):
+        rows_ = [_numbers(r, f"{label}[{i}]") for i, r in enumerate(value)]
+        if len({r.size for r in rows_}) != 1:
+            raise MarkerServoError(f"{label} rows have different lengths")
+        return np.vstack(rows_)
+    return _numbers(value, label).reshape(1, -1)
+
+
+def _count(value: Any, label: str) -> int:
+    v = _number(value, label)
+    if v != int(v) or v < 0:
+        raise MarkerServoError(f"{label} must be a non-negative integer, got {value!r}")
+    return int(v)
+
+
+def _as_K(m: NDArray[np.float64], label: str) -> NDArray[np.float64]:
+    if m.shape == (3, 3):
+        return m
+    if m.shape == (1, 9):  # a plain list of 9
+        return m.reshape(3, 3)
+    raise MarkerServoError(f"{label} must be a 3x3 matrix, got {m.shape[0]}x{m.shape[1]}")
+
+
+def _as_vector(m: NDArray[np.float64], label: str) -> NDArray[np.float64]:
+    if m.ndim == 2 and min(m.shape) > 1:
+        raise MarkerServoError(
+            f"{label} must be a single row or column, got {m.shape[0]}x{m.shape[1]}"
+        )
+    return m.reshape(-1)
+
+
+def _size(value: Any, label: str) -> int | None:
+    if value is None:
+        return None
+    v = _number(value, label)
+    if v != int(v) or v < 0:
+        raise MarkerServoError(f"{label} must be a positive integer, got {value!r}")
+    return int(v) or None  # ROS writes 0 for "not set"
+
+
+def _ros_model(name: Any, ndist: int) -> tuple[str, str]:
+    """ROS distortion_model name -> (CameraModel model, note)."""
+    if name is None or name == "":
+        return ("plumb_bob", "distortion_model missing; assumed plumb_bob")
+    if not isinstance(name, str) or name.strip().lower() not in _ROS_MODELS:
+        raise MarkerServoError(
+            f"unknown distortion_model {name!r}; supported: {', '.join(_ROS_MODELS)}"
+        )
+    key = name.strip().lower()
+    if key == "rational_polynomial" and ndist not in (0, 8):
+        raise MarkerServoError(f"rational_polynomial needs 8 coefficients, got {ndist}")
+    return (_ROS_MODELS[key], "")
+
+
+def _build(path: Path, **kwargs: Any) -> CameraModel:
+    try:
+        return CameraModel(**kwargs)
+    except MarkerServoError as exc:
+        raise _err(path, str(exc)) from None
+
+
+# --- ROS -----------------------------------------------------------------------------
+
+
+def _read_ros(path: Path, doc: Mapping[Any, Any]) -> tuple[CameraModel, str]:
+    d = _normalise_keys(doc)
+    K = _as_K(_ros_matrix(d["camera_matrix"], "camera_matrix"), "camera_matrix")
+    dist_value = d.get("distortion_coefficients", [])
+    dist = _as_vector(_ros_matrix(dist_value, "distortion_coefficients"), "distortion_coefficients")
+    model_name = d.get("distortion_model", d.get("camera_model"))
+    model, note = _ros_model(model_name, dist.size)
+    name = d.get("camera_name") or ""
+    camera = _build(
+        path,
+        K=K,
+        dist=dist,
+        width=_size(d.get("image_width"), "image_width"),
+        height=_size(d.get("image_height"), "image_height"),
+        model=model,
+        name=str(name),
+    )
+    return camera, note
+
+
+def _read_ros_msg(path: Path, doc: Mapping[Any, Any]) -> tuple[CameraModel, str]:
+    d = {str(k).lower(): v for k, v in doc.items()}
+    K = _as_K(_ros_matrix(d.get("k"), "k"), "k")
+    dist = _as_vector(_ros_matrix(d.get("d") or [], "d"), "d")
+    model, note = _ros_model(d.get("distortion_model"), dist.size)
+    header = d.get("header")
+    frame = header.get("frame_id", "") if isinstance(header, Mapping) else ""
+    camera = _build(
+        path,
+        K=K,
+        dist=dist,
+        width=_size(d.get("width"), "width"),
+        height=_size(d.get("height"), "height"),
+        model=model,
+        name=str(frame or ""),
+    )
+    return camera, note
+
+
+def _fmt(x: float) -> str:
+    # repr round-trips exactly; YAML 1.1 (PyYAML) only reads "1e-05" as a float with a dot.
+    s = repr(float(x))
+    if "e" in s and "." not in s.split("e")[0]:
+        m, e = s.split("e")
+        s = f"{m}.0e{e}"
+    return s
+
+
+def _ros_block(name: str, m: NDArray[np.float64]) -> str:
+    rows, cols = m.shape
+    lines = []
+    for r in range(rows):
+        lines.append(", ".join(_fmt(v) for v in m[r]))
+    data = (",\n" + " " * 10).join(lines)
+    return f"{name}:\n  rows: {rows}\n  cols: {cols}\n  data: [{data}]\n"
+
+
+def _dump_ros(model: CameraModel) -> bytes:
+    """The layout ROS camera_calibration writes to ost.yaml (P = [K|0]: the rectified camera
+    of a monocular calibration is the undistorted one, as ``CameraModel.undistorted``)."""
+    if model.model == "fisheye":
+        ros_model = "equidistant"
+    else:
+        ros_model = "rational_polynomial" if model.dist.size == 8 else "plumb_bob"
+    name = model.name or "camera"
+    out = [
+        f"image_width: {model.width or 0}\n",
+        f"image_height: {model.height or 0}\n",
+        f"camera_name: {json.dumps(name) if not re.fullmatch(r'[A-Za-z0-9_./]+', name) else name}\n",
+        _ros_block("camera_matrix", model.K),
+        f"distortion_model: {ros_model}\n",
+        _ros_block("distortion_coefficients", model.dist.reshape(1, -1)),
+        _ros_block("rectification_matrix", np.eye(3)),
+        _ros_block("projection_matrix", np.hstack([model.K, np.zeros((3, 1))])),
+    ]
+    return "".join(out).encode()
+
+
+# --- OpenCV FileStorage ----------------------------------------------------------------
+
+
+def _fs_first(fs: cv2.FileStorage, names: tuple[str, ...]) -> tuple[str, Any] | None:
+    for n in names:
+        node = fs.getNode(n)
+        if not node.empty() and not node.isNone():
+            return n, node
+    return None
+
+
+def _fs_matrix(node: Any, label: str) -> NDArray[np.float64]:
+    if node.isMap():
+        mat = node.mat()
+        if mat is not None:
+            return np.asarray(mat, dtype=np.float64).reshape(mat.shape[0], -1)
+        # a hand-written {rows, cols, data} map without the !!opencv-matrix tag
+        return _ros_matrix(_fs_value(node), label)
+    if node.isSeq():
+        return _ros_matrix(_fs_value(node), label)
+    raise MarkerServoError(f"{label} is not a matrix")
+
+
+def _fs_value(node: Any) -> Any:
+    if node.isSeq():
+        return [_fs_value(node.at(i)) for i in range(node.size())]
+    if node.isMap():
+        # cv2.FileNode is not a dict: it has keys() but no key iteration
+        return {k: _fs_value(node.getNode(k)) for k in node.keys()}  # noqa: SIM118
+    if node.isInt() or node.isReal():
+        return node.real()
+    if node.isString():
+        return node.string()
+    return None
+
+
+def _read_opencv(path: Path, text: str) -> tuple[CameraModel, str]:
+    try:
+        fs = cv2.FileStorage(text, cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_MEMORY)
+    except (cv2.error, SystemError) as exc:
+        raise _err(path, f"is not valid OpenCV FileStorage: {_cv_reason(exc)}") from None
+    try:
+        return _read_opencv_nodes(path, fs)
+    except (cv2.error, SystemError) as exc:  # e.g. a !!opencv-matrix without dt or data
+        raise _err(path, f"malformed OpenCV FileStorage: {_cv_reason(exc)}") from None
+    finally:
+        fs.release()
+
+
+def _cv_reason(exc: BaseException) -> str:
+    # The binding raises SystemError wrapping cv2.error; keep only OpenCV's own reason.
+    why = " ".join(str(exc.__cause__ or exc).split())
+    m = re.search(r"error: \(-?\d+:[^)]*\) (.*)", why)
+    return m.group(1) if m else why
+
+
+def _read_opencv_nodes(path: Path, fs: cv2.FileStorage) -> tuple[CameraModel, str]:
+    if not fs.isOpened():
+        raise MarkerServoError("OpenCV could not parse it as FileStorage")
+    found_k = _fs_first(fs, _OPENCV_K_NAMES)
+    if found_k is None:
+        keys = list(fs.root().keys())
+        raise MarkerServoError(
+            f"no camera matrix (looked for {', '.join(_OPENCV_K_NAMES)}; found {keys[:12]})"
+        )
+    k_name, k_node = found_k
+    K = _as_K(_fs_matrix(k_node, k_name), k_name)
+    found_d = _fs_first(fs, _OPENCV_D_NAMES)
+    dist = _as_vector(_fs_matrix(found_d[1], found_d[0]), found_d[0]) if found_d else np.zeros(0)
+    width = height = None
+    w_node, h_node = fs.getNode("image_width"), fs.getNode("image_height")
+    if not w_node.empty() and not h_node.empty():
+        width = _size(_fs_value(w_node), "image_width")
+        height = _size(_fs_value(h_node), "image_height")
+    else:
+        for size_name in ("image_size", "imageSize", "cameraResolution"):
+            node = fs.getNode(size_name)
+            if not node.empty():
+                wh = _numbers(_fs_value(node), size_name)
+                if wh.size != 2:
+                    raise MarkerServoError(f"{size_name} must be [width, height]")
+                width, height = _size(wh[0], size_name), _size(wh[1], size_name)
+                break
+    model_node = fs.getNode("distortion_model")
+    fisheye_node = fs.getNode("fisheye_model")
+    if not model_node.empty():
+        model, note = _ros_model(_fs_value(model_node), dist.size)
+    elif not fisheye_node.empty():
+        model = "fisheye" if _number(_fs_value(fisheye_node), "fisheye_model") else "plumb_bob"
+        note = ""
+    else:
+        model, note = "plumb_bob", ""
+    name_node = fs.getNode("camera_name")
+    name = name_node.string() if name_node.isString() else ""
+    detail = f"{k_name}" + (f" / {found_d[0]}" if found_d else ", no distortion")
+    camera = _build(path, K=K, dist=dist, width=width, height=height, model=model, name=name)
+    return camera, f"{detail}; {note}" if note else detail
+
+
+def _dump_opencv(model: CameraModel, ext: str) -> bytes:
+    fs = cv2.FileStorage(ext, cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY)
+    if model.name:
+        fs.write("camera_name", model.name)
+    if model.width is not None and model.height is not None:
+        fs.write("image_width", model.width)
+        fs.write("image_height", model.height)
+    fs.write("camera_matrix", model.K)
+    # distortion_model in ROS words for readers that look for it; fisheye_model is the key
+    # OpenCV's camera_calibration tutorial writes.
+    ros_model = "equidistant" if model.model == "fisheye" else "plumb_bob"
+    if model.model == "plumb_bob" and model.dist.size == 8:
+        ros_model = "rational_polynomial"
+    fs.write("distortion_model", ros_model)
+    fs.write("fisheye_model", int(model.model == "fisheye"))
+    fs.write("distortion_coefficients", model.dist.reshape(1, -1))
+    text: str = fs.releaseAndGetString()
+    return text.encode()
+
+
+# --- JSON ----------------------------------------------------------------------------
+
+
+def _reject_constant(name: str) -> float:
+    raise MarkerServoError(f"JSON contains {name}; calibration values must be finite numbers")
+
+
+def _read_json(path: Path, text: str) -> tuple[CameraModel, str]:
+    try:
+        doc = json.loads(text, parse_constant=_reject_constant)
+    except json.JSONDecodeError as exc:
+        raise _err(
+            path, f"is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}"
+        ) from None
+    except RecursionError:
+        raise _err(path, "JSON is nested too deeply to be a calibration file") from None
+    if not isinstance(doc, dict) or "K" not in doc:
+        raise MarkerServoError(
+            'JSON must be an object {"model", "width", "height", "K", "dist"} (camera show --json)'
+        )
+    K = _as_K(_ros_matrix(doc["K"], "K"), "K")
+    dist = _as_vector(_ros_matrix(doc.get("dist") or [], "dist"), "dist")
+    model_name = doc.get("model", "plumb_bob")
+    if model_name in ("plumb_bob", "fisheye"):
+        model = model_name
+    else:
+        model = _ros_model(model_name, dist.size)[0]
+    camera = _build(
+        path,
+        K=K,
+        dist=dist,
+        width=_size(doc.get("width"), "width"),
+        height=_size(doc.get("height"), "height"),
+        model=model,
+        name=str(doc.get("name") or ""),
+    )
+    return camera, ""
+
+
+def _dump_json(model: CameraModel) -> bytes:
+    return (json.dumps(model.to_dict(), indent=2) + "\n").encode()
+
+
+# --- MATLAB --------------------------------------------------------------------------
+
+
+def _struct_fields(value: Any) -> dict[str, Any] | None:
+    """A 1x1 MATLAB struct (numpy record array) -> {field: value}; None if not a struct."""
+    if isinstance(value, np.ndarray) and value.dtype.names:
+        if value.size != 1:
+            return None
+        rec = value.reshape(-1)[0]
+        return {n: rec[n] for n in value.dtype.names}
+    if isinstance(value, Mapping):
+        return dict(value)
+    return None
+
+
+def _object_fields(obj: Any) -> dict[str, Any]:
+    props = getattr(obj, "properties", None)
+    fields = _struct_fields(props) or {}
+    # cameraParameters/cameraIntrinsics save through saveobj: the real values sit in the
+    # "any" struct; the top-level properties are the class defaults (identity K, zeros).
+    saved = _struct_fields(fields.get("any"))
+    return saved if saved is not None else fields
+
+
+def _is_camera_fields(fields: Mapping[str, Any]) -> bool:
+    return any(k in fields for k in ("K", "IntrinsicMatrix", "FocalLength"))
+
+
+def _mat_array(fields: Mapping[str, Any], name: str) -> NDArray[np.float64] | None:
+    if name not in fields:
+        return None
+    value = fields[name]
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise MarkerServoError(f"MATLAB field {name} is not numeric") from None
+    return None if arr.size == 0 else arr
+
+
+def _matlab_camera(path: Path, fields: Mapping[str, Any]) -> tuple[CameraModel, str]:
+    """MATLAB -> OpenCV as ``cameraIntrinsicsToOpenCV``: principal point minus 1, K from
+    IntrinsicMatrix' in older releases, (k1, k2, p1, p2, k3) from Radial/Tangential."""
+    K_m = _mat_array(fields, "K")
+    im = _mat_array(fields, "IntrinsicMatrix")
+    if K_m is not None:
+        K = _as_K(K_m.reshape(K_m.shape[0], -1), "K")
+        source = "K"
+    elif im is not None:
+        K = _as_K(im.reshape(im.shape[0], -1), "IntrinsicMatrix").T
+        source = "IntrinsicMatrix'"
+    else:
+        f = _mat_array(fields, "FocalLength")
+        pp = _mat_array(fields, "PrincipalPoint")
+        if f is None or pp is None or f.size != 2 or pp.size != 2:
+            raise MarkerServoError(
+                "MATLAB camera needs K, IntrinsicMatrix or FocalLength+PrincipalPoint"
+            )
+        skew_arr = _mat_array(fields, "Skew")
+        skew = float(skew_arr.reshape(-1)[0]) if skew_arr is not None else 0.0
+        f, pp = f.reshape(-1), pp.reshape(-1)
+        K = np.array([[f[0], skew, pp[0]], [0.0, f[1], pp[1]], [0.0, 0.0, 1.0]])
+        source = "FocalLength/PrincipalPoint"
+    K = np.array(K, dtype=np.float64)
+    if source == "K" and not np.allclose(K[2], [0, 0, 1]) and np.allclose(K[:, 2], [0, 0, 1]):
+        raise MarkerServoError(
+            "K looks transposed (its last row is [cx cy 1]); name it IntrinsicMatrix, "
+            "which MATLAB stores as K'"
+        )
+    K[0, 2] -= 1.0  # MATLAB's first pixel centre is (1, 1), OpenCV's (0, 0)
+    K[1, 2] -= 1.0
+    radial = _mat_array(fields, "RadialDistortion")
+    tangential = _mat_array(fields, "TangentialDistortion")
+    r = np.zeros(3)
+    if radial is not None:
+        radial = radial.reshape(-1)
+        if radial.size not in (2, 3):
+            raise MarkerServoError(f"RadialDistortion must have 2 or 3 values, got {radial.size}")
+        r[: radial.size] = radial
+    t = np.zeros(2)
+    if tangential is not None:
+        tangential = tangential.reshape(-1)
+        if tangential.size != 2:
+            raise MarkerServoError(
+                f"TangentialDistortion must have 2 values, got {tangential.size}"
+            )
+        t = tangential
+    dist = np.array([r[0], r[1], t[0], t[1], r[2]])
+    width = height = None
+    size = _mat_array(fields, "ImageSize")
+    if size is not None:
+        size = size.reshape(-1)
+        if size.size != 2:
+            raise MarkerServoError(f"ImageSize must be [height width], got {size.size} values")
+        height, width = _size(size[0], "ImageSize(1)"), _size(size[1], "ImageSize(2)")
+    camera = _build(path, K=K, dist=dist, width=width, height=height, model="plumb_bob")
+    return camera, source
+
+
+def _read_matlab(path: Path) -> tuple[CameraModel, str]:
+    with warnings.catch_warnings():  # mat-io's table support sets a deprecated pandas option
+        warnings.simplefilter("ignore")
+        from matio import load_from_mat
+
+    try:
+        variables = load_from_mat(str(path))
+    except Exception as exc:  # matio raises many types for a corrupt file; report any
+        raise _err(path, f"is not a readable MAT-file ({type(exc).__name__}: {exc})") from None
+    cameras: list[tuple[str, str, dict[str, Any]]] = []
+    unknown: list[str] = []
+    for name, value in variables.items():
+        if name.startswith("__"):
+            continue
+        classname = getattr(value, "classname", None)
+        if classname is not None:
+            if classname in _MATLAB_CLASSES:
+                cameras.append((name, f"{classname} object", _object_fields(value)))
+            else:
+                unknown.append(f"{name} ({classname})")
+            continue
+        fields = _struct_fields(value)
+        if fields is not None and _is_camera_fields(fields):
+            cameras.append((name, "struct", fields))
+    if not cameras:
+        top = {k: v for k, v in variables.items() if not k.startswith("__")}
+        if _is_camera_fields(top):
+            cameras.append(("", "variables", top))
+    if not cameras:
+        if unknown:
+            raise _err(
+                path,
+                f"MATLAB object of unsupported class: {', '.join(unknown)}; save a "
+                "cameraParameters or cameraIntrinsics object (fisheyeParameters use the "
+                "Scaramuzza model, which has no OpenCV equivalent)",
+            )
+        names = [k for k in variables if not k.startswith("__")]
+        raise _err(
+            path,
+            f"no camera in this MAT-file (variables: {names[:12]}); expected a cameraParameters "
+            "or cameraIntrinsics object, a toStruct struct, or K/RadialDistortion variables",
+        )
+    if len(cameras) > 1:
+        raise _err(
+            path,
+            f"holds {len(cameras)} cameras ({', '.join(c[0] for c in cameras)}); save only one",
+        )
+    name, kind, fields = cameras[0]
+    camera, source = _matlab_camera(path, fields)
+    where = f"variable '{name}' ({kind})" if name else "plain variables"
+    return camera, f"{where}, {source}, 1-based principal point"
+
+
+def _dump_matlab(model: CameraModel) -> bytes:
+    """A ``toStruct``-like struct ``cameraParams`` in MATLAB's conventions (inverse of
+    ``_matlab_camera``): 1-based principal point, RadialDistortion [k1 k2 k3]."""
+    import scipy.io
+
+    if model.model == "fisheye":
+        raise MarkerServoError(
+            "MATLAB cameraParameters have no equidistant (OpenCV fisheye) model; "
+            "save as .yaml, .yml, .xml or .json instead"
+        )
+    d = np.zeros(5)
+    d[: min(5, model.dist.size)] = model.dist[:5]
+    if model.dist.size == 8 and np.any(model.dist[5:] != 0):
+        raise MarkerServoError(
+            "MATLAB cameraParameters have no rational (k4..k6) distortion terms; "
+            "save as .yaml, .yml, .xml or .json instead"
+        )
+    K = model.K.copy()
+    K[0, 2] += 1.0
+    K[1, 2] += 1.0
+    struct: dict[str, Any] = {
+        "K": K,
+        "RadialDistortion": np.array([[d[0], d[1], d[4]]]),
+        "TangentialDistortion": np.array([[d[2], d[3]]]),
+        "ImageSize": (
+            np.array([[float(model.height), float(model.width)]])
+            if model.width is not None and model.height is not None
+            else np.zeros((0, 0))
+        ),
+    }
+    buf = io.BytesIO()
+    scipy.io.savemat(buf, {"cameraParams": struct}, do_compression=True)
+    return buf.getvalue()
+
+
+# --- saving --------------------------------------------------------------------------
+
+
+def format_for_path(path: str | Path) -> str:
+    """The format ``save_camera`` writes for this file name."""
+    p = Path(path)
+    fmt = SAVE_EXTENSIONS.get(p.suffix.lower())
+    if fmt is None:
+        raise MarkerServoError(
+            f"{p}: cannot tell the format from the extension {p.suffix!r}; use "
+            + ", ".join(
+                f"{ext} ({FORMATS[f].split(' (')[0]})" for ext, f in SAVE_EXTENSIONS.items()
+            )
+        )
+    return fmt
+
+
+def dump_camera(model: CameraModel, format: str) -> bytes:
+    """Serialise a camera model in one of the save formats (see ``SAVE_EXTENSIONS``)."""
+    if format == "ros-yaml":
+        return _dump_ros(model)
+    if format == "opencv-yaml":
+        return _dump_opencv(model, ".yml")
+    if format == "opencv-xml":
+        return _dump_opencv(model, ".xml")
+    if format == "json":
+        return _dump_json(model)
+    if format == "matlab":
+        return _dump_matlab(model)
+    raise MarkerServoError(f"cannot save format {format!r}; use one of {', '.join(_SAVE_FORMATS)}")
+
+
+def save_camera(model: CameraModel, path: str | Path, format: str | None = None) -> str:
+    """Save ``model`` in the format the extension names (or ``format``); returns the format.
+
+    ``.yaml`` ROS camera_info, ``.yml``/``.xml`` OpenCV FileStorage, ``.json``, ``.mat``.
+    """
+    p = Path(path)
+    fmt = format or format_for_path(p)
+    try:
+        data = dump_camera(model, fmt)
+    except MarkerServoError as exc:
+        raise _err(p, str(exc)) from None
+    if not p.parent.is_dir():
+        raise _err(p, f"folder {p.parent} does not exist")
+    try:
+        p.write_bytes(data)
+    except OSError as exc:
+        raise _err(p, f"cannot be written ({exc.strerror or exc})") from None
+    return fmt
+
+
+def fov_deg(model: CameraModel) -> tuple[float, float] | None:
+    """Horizontal and vertical field of view in degrees, ignoring distortion (None if the
+    size is unknown): pinhole 2 atan(W / 2 f_x) (inverse of ``CameraModel.from_fov``);
+    equidistant fisheye theta = r / f, so W / f_x."""
+    if model.width is None or model.height is None:
+        return None
+    if model.model == "fisheye":
+        return (math.degrees(model.width / model.fx), math.degrees(model.height / model.fy))
+    return (
+        math.degrees(2 * math.atan(model.width / (2 * model.fx))),
+        math.degrees(2 * math.atan(model.height / (2 * model.fy))),
+    )
