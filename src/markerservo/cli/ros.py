@@ -1,7 +1,41 @@
-"""``markerservo ros ...``: ROS 2 nodes (needs the ``ros`` extra)."""
+"""``markerservo ros ...``: ROS 2 nodes (needs the ``ros`` extra).
+
+Each command passes every argument it does not know (``--ros-args -r __ns:=/robot1 -p
+marker_size:=0.1``) to ``rclpy.init``; rclpy is imported only when a node starts.
+"""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 
-app = typer.Typer(help="ROS 2 nodes: detector, servo, sim (needs the 'ros' extra).", no_args_is_help=True)
+app = typer.Typer(
+    help="ROS 2 nodes: detector, servo, sim (needs the 'ros' extra).", no_args_is_help=True
+)
+
+# Unknown options and extra arguments are ROS arguments, not typer's.
+ROS_CONTEXT = {"allow_extra_args": True, "ignore_unknown_options": True}
+
+
+@app.command("detector", context_settings=ROS_CONTEXT)
+def detector(
+    ctx: typer.Context,
+    params_file: Path | None = typer.Option(
+        None,
+        "--params-file",
+        help="ROS 2 params YAML (node name markerservo_detector or /**); "
+        "same as --ros-args --params-file F",
+    ),
+) -> None:
+    """Detect markers on a ROS image topic; publish poses, RViz markers, TF, diagnostics.
+
+    Example: markerservo ros detector --params-file detector.yaml --ros-args -r __ns:=/robot1
+    """
+    from markerservo.ros._rclpy import require_ros
+
+    require_ros()
+    from markerservo.ros.detector_node import run
+
+    code = run(list(ctx.args), None if params_file is None else str(params_file))
+    raise typer.Exit(code)

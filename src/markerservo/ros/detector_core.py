@@ -1,0 +1,262 @@
+"""The detector node's logic on NumPy images: no ROS imports, tested without DDS.
+
+``DetectorCore.process(image, color, frame_id, stamp)`` returns a ``DetectorOutput``
+(the poses in the camera optical frame, the frame names for TF, the Nav2 dock pose);
+``detector_node`` turns that into messages. Everything a user can get wrong (an image
+without a frame id, no calibration yet, a camera file of another resolution) raises
+MarkerServoError, which the node logs (throttled) before carrying on with the next frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from markerservo.camera import CameraModel
+from markerservo.draw import draw_detections
+from markerservo.errors import MarkerServoError
+from markerservo.markers import DEFAULT_DICTIONARY, ColorOrder, Detection, Detector
+from markerservo.perception import Perception
+from markerservo.pose import MarkerPose, MarkerSizes, se3
+
+Mat = NDArray[np.float64]
+
+# Nav2 dock frame from our marker frame (x right, y up, z out of the face): x_dock points
+# into the face (the heading of a robot that drives forward onto the dock), z_dock = y_m
+# (up for a marker mounted upright), y_dock = z_dock x x_dock = -x_m.
+R_MARKER_DOCK: Mat = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
+
+DockFrame = Literal["nav2", "marker"]
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """Parameters of the ``markerservo_detector`` node (every field is a ROS parameter)."""
+
+    dictionaries: tuple[str, ...] = field(
+        default=(DEFAULT_DICTIONARY,),
+        metadata={
+            "help": "marker dictionaries, several at once (e.g. [DICT_5X5_250, apriltag_36h11])"
+        },
+    )
+    marker_size: float = field(
+        default=0.05, metadata={"help": "default marker edge (black square), metres"}
+    )
+    marker_sizes: str = field(
+        default="", metadata={"help": "per-id sizes, e.g. '74=0.15,55-57=0.04' (metres)"}
+    )
+    ids: tuple[int, ...] = field(default=(), metadata={"help": "only these ids (empty = all)"})
+    camera_file: str = field(
+        default="",
+        metadata={"help": "calibration file (ROS/OpenCV YAML, JSON, .mat); overrides CameraInfo"},
+    )
+    use_rectified: bool = field(
+        default=False,
+        metadata={"help": "input is rectified (image_rect): use CameraInfo P, no distortion"},
+    )
+    image_topic: str = field(
+        default="camera/image_raw", metadata={"help": "image topic (relative: follows __ns)"}
+    )
+    camera_info_topic: str = field(
+        default="", metadata={"help": "CameraInfo topic; empty = sibling camera_info of the image"}
+    )
+    compressed: bool = field(
+        default=False, metadata={"help": "subscribe <image_topic>/compressed (CompressedImage)"}
+    )
+    dock_marker_id: int = field(
+        default=-1, metadata={"help": "publish this marker as detected_dock_pose (-1 = off)"}
+    )
+    dock_frame: str = field(
+        default="nav2",
+        metadata={"help": "detected_dock_pose axes: 'nav2' (x into the marker, z up) or 'marker'"},
+    )
+    publish_tf: bool = field(
+        default=True, metadata={"help": "broadcast <camera frame> -> marker_<id> (needs tf2_ros)"}
+    )
+    marker_frame_prefix: str = field(
+        default="marker_", metadata={"help": "TF child frame / pose topic prefix"}
+    )
+    max_reprojection_error_px: float = field(
+        default=3.0, metadata={"help": "drop poses whose RMS reprojection error is larger (px)"}
+    )
+    diagnostics_period: float = field(
+        default=5.0, metadata={"help": "seconds between diagnostics messages and log lines"}
+    )
+    log_throttle_period: float = field(
+        default=5.0, metadata={"help": "the same error is logged at most once per this many s"}
+    )
+
+    def __post_init__(self) -> None:
+        if self.dock_frame not in ("nav2", "marker"):
+            raise MarkerServoError(
+                f"dock_frame must be 'nav2' or 'marker', got {self.dock_frame!r}"
+            )
+        if not self.image_topic:
+            raise MarkerServoError("image_topic must not be empty")
+        for name in ("diagnostics_period", "log_throttle_period"):
+            if not getattr(self, name) > 0:
+                raise MarkerServoError(f"{name} must be > 0 s, got {getattr(self, name)}")
+
+    def sizes(self) -> MarkerSizes:
+        """marker_size as the default, marker_sizes on top (a bare number there wins)."""
+        spec = (
+            f"{self.marker_size!r},{self.marker_sizes}" if self.marker_sizes else self.marker_size
+        )
+        return MarkerSizes.parse(spec)
+
+    def resolved_camera_info_topic(self) -> str:
+        """``camera/image_raw`` -> ``camera/camera_info`` (image_transport's convention)."""
+        if self.camera_info_topic:
+            return self.camera_info_topic
+        base = self.image_topic.rstrip("/")
+        parent = base.rsplit("/", 1)[0] if "/" in base else ""
+        return f"{parent}/camera_info" if parent else "camera_info"
+
+    def resolved_image_topic(self) -> str:
+        return self.image_topic.rstrip("/") + ("/compressed" if self.compressed else "")
+
+
+@dataclass(frozen=True, eq=False)
+class DetectorOutput:
+    """What one image produces. Poses are T_cam_marker in the image's optical frame."""
+
+    frame_id: str
+    stamp: float
+    detections: tuple[Detection, ...]
+    poses: tuple[MarkerPose, ...]
+    names: tuple[str, ...]  # per pose: "marker_<id>" (TF child frame, topic suffix)
+    T_cam_dock: Mat | None = None
+
+    @property
+    def transforms(self) -> list[Mat]:
+        return [p.T_cam_marker for p in self.poses]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form published on ``markers/detections``."""
+        return {
+            "frame_id": self.frame_id,
+            "stamp": self.stamp,
+            "markers": [
+                {**p.to_dict(), "frame": n} for p, n in zip(self.poses, self.names, strict=True)
+            ],
+            "detections_without_pose": [
+                d.to_dict()
+                for d in self.detections
+                if all(p.detection is not d for p in self.poses)
+            ],
+        }
+
+
+class DetectorCore:
+    """Detector, marker sizes and the current camera model; one call per image."""
+
+    def __init__(self, config: DetectorConfig, camera: CameraModel | None = None) -> None:
+        self.config = config
+        self.detector = Detector(list(config.dictionaries), ids=config.ids or None)
+        self.sizes = config.sizes()
+        self.fixed_camera = bool(config.camera_file)
+        if config.camera_file:
+            camera = CameraModel.load(config.camera_file)
+        self._camera: CameraModel | None = camera
+
+    @property
+    def camera(self) -> CameraModel | None:
+        return self._camera
+
+    def update_camera(self, model: CameraModel) -> bool:
+        """Take a new CameraInfo model (kept current: each one replaces the last).
+
+        Returns True when the model changed. Ignored when ``camera_file`` fixes the camera.
+        """
+        if self.fixed_camera:
+            return False
+        old = self._camera
+        self._camera = model
+        return not (
+            old is not None
+            and old.model == model.model
+            and (old.width, old.height) == (model.width, model.height)
+            and np.array_equal(old.K, model.K)
+            and np.array_equal(old.dist, model.dist)
+        )
+
+    def frame_name(self, det: Detection) -> str:
+        """``marker_<id>``; markers of the 2nd, 3rd dictionary get the dictionary in the name
+        (``marker_apriltag_36h11_3``) so that equal ids of two families never collide."""
+        prefix = self.config.marker_frame_prefix
+        if det.dictionary == self.detector.names[0]:
+            return f"{prefix}{det.id}"
+        return f"{prefix}{det.dictionary.removeprefix('DICT_').lower()}_{det.id}"
+
+    def _camera_for(self, image: NDArray[Any]) -> CameraModel:
+        cam = self._camera
+        if cam is None:
+            raise MarkerServoError(
+                "no camera model yet: waiting for CameraInfo on "
+                f"'{self.config.resolved_camera_info_topic()}' (or set the camera_file parameter)"
+            )
+        h, w = image.shape[:2]
+        if cam.width is None or cam.height is None:
+            return cam.with_size(w, h)
+        if (cam.width, cam.height) != (w, h):
+            src = self.config.camera_file or "CameraInfo"
+            raise MarkerServoError(
+                f"image is {w}x{h} but the camera model ({src}) is {cam.width}x{cam.height}; "
+                "publish the matching CameraInfo or give a calibration for this resolution"
+            )
+        return cam
+
+    def process(
+        self, image: NDArray[Any], color: ColorOrder, frame_id: str, stamp: float
+    ) -> DetectorOutput:
+        """Detect markers and estimate their poses in ``frame_id`` (the optical frame)."""
+        if not frame_id:
+            raise MarkerServoError(
+                "image header.frame_id is empty: poses would have no frame. Set the camera "
+                "driver's frame_id to the camera's optical frame (e.g. camera_optical_frame)"
+            )
+        cam = self._camera_for(image)
+        perception = Perception(
+            camera=cam,
+            detector=self.detector,
+            sizes=self.sizes,
+            max_reprojection_error_px=self.config.max_reprojection_error_px,
+        )
+        detections = self.detector.detect(image, color)
+        poses = perception.poses(detections)
+        names = tuple(self.frame_name(p.detection) for p in poses)
+        return DetectorOutput(
+            frame_id=frame_id,
+            stamp=stamp,
+            detections=tuple(detections),
+            poses=tuple(poses),
+            names=names,
+            T_cam_dock=self.dock_pose(poses),
+        )
+
+    def dock_pose(self, poses: Sequence[MarkerPose]) -> Mat | None:
+        """T_cam_dock of ``dock_marker_id`` (first dictionary) in the chosen convention."""
+        want = self.config.dock_marker_id
+        if want < 0:
+            return None
+        for p in poses:
+            if p.id == want and p.detection.dictionary == self.detector.names[0]:
+                if self.config.dock_frame == "marker":
+                    return p.T_cam_marker.copy()
+                return np.asarray(p.T_cam_marker @ se3(R_MARKER_DOCK))
+        return None
+
+    def annotate(
+        self, image: NDArray[Any], color: ColorOrder, out: DetectorOutput
+    ) -> NDArray[np.uint8]:
+        """A BGR copy with outlines, ids, axes, distance and bearing drawn."""
+        img = np.asarray(image)
+        if color == "rgb":
+            img = np.ascontiguousarray(img[:, :, ::-1])
+        elif color == "rgba":
+            img = np.ascontiguousarray(img[:, :, [2, 1, 0, 3]])
+        return draw_detections(img, out.detections, out.poses, self._camera_for(image))

@@ -1,0 +1,228 @@
+"""The detector node's logic without DDS: DetectorCore, parameters, throttling, diagnostics."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from synthetic import Placed, pose_facing, render, test_camera
+
+from markerservo.errors import MarkerServoError
+from markerservo.pose import angle_between
+from markerservo.ros import params
+from markerservo.ros.detector_core import R_MARKER_DOCK, DetectorConfig, DetectorCore
+from markerservo.ros.diagnostics import FrameStats
+from markerservo.ros.throttle import Throttle
+
+ARUCO = Placed("DICT_5X5_250", 7, 0.10, pose_facing(0.10, -0.05, 0.8, yaw=0.3))
+APRIL = Placed("DICT_APRILTAG_36h11", 3, 0.05, pose_facing(-0.15, 0.06, 0.6, pitch=-0.2))
+
+
+def _core(**kw: object) -> DetectorCore:
+    cfg = params.from_mapping(
+        DetectorConfig,
+        {
+            "dictionaries": ["DICT_5X5_250", "apriltag_36h11"],
+            "marker_size": 0.05,
+            "marker_sizes": "7=0.1",
+            **kw,
+        },
+    )
+    return DetectorCore(cfg, camera=test_camera())
+
+
+def test_poses_of_two_dictionaries_match_the_rendered_scene() -> None:
+    core = _core()
+    img = render([ARUCO, APRIL])
+    out = core.process(img, "gray", "cam_optical", 12.5)
+    assert out.frame_id == "cam_optical" and out.stamp == 12.5
+    assert [(p.detection.dictionary, p.id) for p in out.poses] == [
+        ("DICT_5X5_250", 7),
+        ("DICT_APRILTAG_36h11", 3),
+    ]
+    assert out.names == ("marker_7", "marker_apriltag_36h11_3")
+    for pose, truth in zip(out.poses, (ARUCO, APRIL), strict=True):
+        assert pose.size == truth.size
+        np.testing.assert_allclose(pose.tvec, truth.T_cam_marker[:3, 3], atol=0.01)
+        assert (
+            math.degrees(angle_between(pose.T_cam_marker[:3, :3], truth.T_cam_marker[:3, :3])) < 3
+        )
+    d = out.to_dict()
+    assert [m["frame"] for m in d["markers"]] == ["marker_7", "marker_apriltag_36h11_3"]
+
+
+def test_id_filter_and_color_orders() -> None:
+    core = _core(ids=[3])
+    gray = render([ARUCO, APRIL])
+    rgb = np.dstack([gray, gray, gray])
+    for image, color in ((rgb, "rgb"), (np.dstack([rgb, np.full_like(gray, 255)]), "bgra")):
+        out = core.process(image, color, "cam", 0.0)  # type: ignore[arg-type]
+        assert [p.id for p in out.poses] == [3]
+
+
+def test_frame_id_camera_and_size_errors_are_clear() -> None:
+    img = render([ARUCO])
+    with pytest.raises(MarkerServoError, match="frame_id is empty"):
+        _core().process(img, "gray", "", 0.0)
+    no_cam = DetectorCore(DetectorConfig(image_topic="cam/image_raw"))
+    with pytest.raises(MarkerServoError, match="waiting for CameraInfo on 'cam/camera_info'"):
+        no_cam.process(img, "gray", "cam", 0.0)
+    with pytest.raises(MarkerServoError, match="image is 320x240 but the camera model"):
+        _core().process(img[:240, :320], "gray", "cam", 0.0)
+
+
+def test_camera_is_kept_current_unless_a_file_fixes_it(tmp_path: Path) -> None:
+    core = _core()
+    cam = test_camera()
+    assert not core.update_camera(cam)  # same model: no change reported
+    wide = test_camera(f=400.0)
+    assert core.update_camera(wide)
+    assert core.camera is wide
+    path = tmp_path / "cam.yaml"
+    cam.save(path)
+    fixed = DetectorCore(DetectorConfig(camera_file=str(path)))
+    assert fixed.fixed_camera and fixed.camera is not None
+    assert not fixed.update_camera(wide)
+    np.testing.assert_allclose(fixed.camera.K, cam.K, atol=1e-6)
+
+
+def test_dock_pose_in_nav2_and_marker_conventions() -> None:
+    img = render([ARUCO])
+    T = ARUCO.T_cam_marker
+    nav2 = _core(dock_marker_id=7).process(img, "gray", "cam", 0.0).T_cam_dock
+    assert nav2 is not None
+    # x_dock points into the marker face (-z_marker), z_dock along the marker's up (y).
+    np.testing.assert_allclose(nav2[:3, 0], -T[:3, 2], atol=0.05)
+    np.testing.assert_allclose(nav2[:3, 2], T[:3, 1], atol=0.05)
+    np.testing.assert_allclose(nav2[:3, 3], T[:3, 3], atol=0.01)
+    np.testing.assert_allclose(np.linalg.det(R_MARKER_DOCK), 1.0)
+    raw = _core(dock_marker_id=7, dock_frame="marker").process(img, "gray", "cam", 0.0).T_cam_dock
+    assert raw is not None
+    np.testing.assert_allclose(raw[:3, :3], T[:3, :3], atol=0.05)
+    assert _core(dock_marker_id=8).process(img, "gray", "cam", 0.0).T_cam_dock is None
+    assert _core().process(img, "gray", "cam", 0.0).T_cam_dock is None
+
+
+def test_annotated_image_is_bgr_and_drawn_on() -> None:
+    core = _core()
+    gray = render([ARUCO])
+    out = core.process(gray, "gray", "cam", 0.0)
+    ann = core.annotate(gray, "gray", out)
+    assert ann.shape == (*gray.shape, 3) and ann.dtype == np.uint8
+    assert np.any(ann[:, :, 1].astype(int) - ann[:, :, 0] > 100)  # green outline
+
+
+def test_config_topics_sizes_and_validation() -> None:
+    cfg = DetectorConfig()
+    assert cfg.dictionaries == ("DICT_5X5_250",) and cfg.image_topic == "camera/image_raw"
+    assert cfg.resolved_camera_info_topic() == "camera/camera_info"
+    assert DetectorConfig(image_topic="image_raw").resolved_camera_info_topic() == "camera_info"
+    assert (
+        DetectorConfig(image_topic="/a/b/image_rect").resolved_camera_info_topic()
+        == "/a/b/camera_info"
+    )
+    assert DetectorConfig(compressed=True).resolved_image_topic() == "camera/image_raw/compressed"
+    sizes = DetectorConfig(marker_size=0.08, marker_sizes="74=0.15,55-57=0.04").sizes()
+    assert (sizes.size_for(1), sizes.size_for(74), sizes.size_for(56)) == (0.08, 0.15, 0.04)
+    with pytest.raises(MarkerServoError, match="dock_frame"):
+        DetectorConfig(dock_frame="odom")
+    with pytest.raises(MarkerServoError, match="unknown marker dictionary"):
+        DetectorCore(DetectorConfig(dictionaries=("DICT_9X9_1",)))
+
+
+def test_params_from_mapping_checks_types_and_names() -> None:
+    cfg = params.from_mapping(DetectorConfig, {"marker_size": 1, "ids": [1, 2], "compressed": True})
+    assert cfg.marker_size == 1.0 and isinstance(cfg.marker_size, float) and cfg.ids == (1, 2)
+    with pytest.raises(MarkerServoError, match=r"unknown parameter.*marker_szie"):
+        params.from_mapping(DetectorConfig, {"marker_szie": 0.1})
+    with pytest.raises(MarkerServoError, match="'ids' must be a list of int"):
+        params.from_mapping(DetectorConfig, {"ids": "1,2"})
+    with pytest.raises(MarkerServoError, match="'compressed' must be bool"):
+        params.from_mapping(DetectorConfig, {"compressed": 1})
+    names = [row[0] for row in params.help_table(DetectorConfig)]
+    assert "dictionaries" in names and "dock_marker_id" in names
+
+
+def test_params_file_sections_and_ros_args(tmp_path: Path) -> None:
+    f = tmp_path / "p.yaml"
+    f.write_text(
+        "/**:\n  ros__parameters:\n    marker_size: 0.2\n    ids: [1]\n"
+        "markerservo_detector:\n  ros__parameters:\n    marker_size: 0.1\n"
+        "other_node:\n  ros__parameters:\n    marker_size: 9.0\n"
+    )
+    assert params.load_params_file(f, "markerservo_detector") == {"marker_size": 0.1, "ids": [1]}
+    with pytest.raises(MarkerServoError, match="does not exist"):
+        params.load_params_file(tmp_path / "nope.yaml", "x")
+    assert params.ros_args(["--params-file", str(f), "--ros-args", "-p", "a:=1"]) == [
+        "--ros-args",
+        "--params-file",
+        str(f),
+        "--",
+        "--ros-args",
+        "-p",
+        "a:=1",
+    ]
+    assert params.ros_args(["--ros-args", "--params-file", str(f)]) == [
+        "--ros-args",
+        "--params-file",
+        str(f),
+    ]
+    with pytest.raises(MarkerServoError, match="does not exist"):
+        params.ros_args([], tmp_path / "missing.yaml")
+
+
+def test_throttle_logs_once_then_counts() -> None:
+    th = Throttle(period=5.0)
+    assert th.message("step", "bad step", 0.0) == "bad step"
+    assert th.message("step", "bad step", 1.0) is None
+    assert th.message("other", "no info", 1.0) == "no info"  # keys are independent
+    assert th.message("step", "bad step", 2.0) is None
+    assert th.message("step", "bad step", 5.5) == "bad step (2 more since the last report)"
+
+
+def test_frame_stats_summary() -> None:
+    st = FrameStats(start=10.0)
+    for k in range(20):
+        st.record_input()
+        if k % 2 == 0:
+            st.record_frame(0.004 if k else 0.010, n_markers=1 if k % 4 == 0 else 0)
+    st.record_error("bad_image")
+    s = st.summary(12.0, camera_ready=True)
+    assert s.input_rate_hz == pytest.approx(10.0) and s.processed_rate_hz == pytest.approx(5.0)
+    assert s.detection_rate == pytest.approx(0.5) and s.markers_per_frame == pytest.approx(0.5)
+    assert s.processing_ms_mean == pytest.approx(4.6) and s.processing_ms_max == pytest.approx(10)
+    assert s.errors == {"bad_image": 1} and s.level == 1 and "bad_image x1" in s.status_message
+    again = st.summary(13.0, camera_ready=True)
+    assert again.frames_in == 0 and again.window_s == pytest.approx(1.0)
+    assert again.status_message == "no images received"
+    assert '"input_rate_hz": 10.0' in s.to_json()
+
+
+def test_declare_parameters_on_a_real_node() -> None:
+    rclpy = pytest.importorskip("rclpy", reason="needs the ros extra")
+    from rclpy.parameter import Parameter
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=99)
+    try:
+        overrides = [
+            Parameter("ids", value=[4, 5]),
+            Parameter("dictionaries", value=["5X5_250", "apriltag_36h11"]),
+            Parameter("marker_size", value=0.12),
+        ]
+        node = rclpy.create_node("decl", context=ctx, parameter_overrides=overrides)
+        cfg = params.declare(node, DetectorConfig)
+        assert cfg.ids == (4, 5) and cfg.dictionaries == ("5X5_250", "apriltag_36h11")
+        assert cfg.marker_size == 0.12 and cfg.dock_marker_id == -1 and cfg.ids is not None
+        assert node.get_parameter("image_topic").value == "camera/image_raw"
+        node.destroy_node()
+        bad = rclpy.create_node(
+            "bad", context=ctx, parameter_overrides=[Parameter("marker_size", value=1)]
+        )
+        with pytest.raises(MarkerServoError, match=r"marker_size.*write 1\.0"):
+            params.declare(bad, DetectorConfig)
+        bad.destroy_node()
+    finally:
+        ctx.try_shutdown()
