@@ -41,9 +41,31 @@ def put_text(
     scale: float = 0.5,
     color: tuple[int, int, int] = WHITE,
 ) -> None:
-    """Text with a dark outline so it reads on any background."""
-    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, BLACK, 3, cv2.LINE_AA)
-    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, color, 1, cv2.LINE_AA)
+    """Text with a dark outline so it reads on any background.
+
+    The outline is the text's own (anti-aliased) mask grown by one pixel, not a second,
+    thicker stroke: from OpenCV 5 a thicker stroke also widens every glyph's advance, so
+    the outline drifted away from the letters along the line.
+    """
+    if img.ndim != 3 or img.shape[2] != 3:
+        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, color, 1, cv2.LINE_AA)
+        return
+    (w, h), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+    x, y = int(org[0]), int(org[1])
+    pad = 3
+    x0, y0 = max(0, x - pad), max(0, y - h - pad)
+    x1, y1 = min(img.shape[1], x + w + pad), min(img.shape[0], y + base + pad)
+    if x1 <= x0 or y1 <= y0:
+        return
+    mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    cv2.putText(mask, text, (x - x0, y - y0), cv2.FONT_HERSHEY_SIMPLEX, scale, 255, 1, cv2.LINE_AA)
+    outline = cv2.dilate(mask, np.ones((3, 3), np.uint8))
+    roi = img[y0:y1, x0:x1].astype(np.float32)
+    a_out = outline[..., None].astype(np.float32) / 255.0
+    a_txt = mask[..., None].astype(np.float32) / 255.0
+    roi *= 1.0 - a_out
+    roi = roi * (1.0 - a_txt) + np.asarray(color, np.float32) * a_txt
+    img[y0:y1, x0:x1] = np.clip(roi + 0.5, 0, 255).astype(np.uint8)
 
 
 def draw_axes(

@@ -90,8 +90,7 @@ def annotate(
     lines = hud_lines(state, command, telemetry, t)
     scale = float(np.clip(img.shape[1] / 1280.0, 0.4, 1.0))
     step = int(22 * scale / 0.5)
-    # thickness 3: put_text draws a 3-px dark outline under the text
-    width = int(max(cv2.getTextSize(s, cv2.FONT_HERSHEY_SIMPLEX, scale, 3)[0][0] for s in lines))
+    width = int(max(cv2.getTextSize(s, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0] for s in lines))
     x0, y0 = 4, 4
     x1 = min(img.shape[1] - 1, x0 + width + 14)
     y1 = min(img.shape[0] - 1, y0 + step * len(lines) + 6)
