@@ -6,6 +6,7 @@ import sys
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from markerservo.errors import MarkerServoError
 
@@ -41,7 +42,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         app(args=argv)  # standalone: exits through SystemExit with the command's code
     except MarkerServoError as exc:
-        err_console.print(f"[bold red]error:[/] {exc}", markup=True)
+        # escape: messages quote user text such as "[width, height]", which is not markup
+        err_console.print(f"[bold red]error:[/] {escape(str(exc))}", markup=True)
         return 1
     except KeyboardInterrupt:
         err_console.print("interrupted")

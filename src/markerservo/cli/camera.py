@@ -8,6 +8,7 @@ from pathlib import Path
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from markerservo.camera_files import (
@@ -40,12 +41,13 @@ def show(
         # plain print: rich would wrap or colour the JSON
         print(json.dumps(camera.to_dict()))
         return
-    table = Table(title=str(file), show_header=False, title_justify="left")
+    table = Table(title=escape(str(file)), show_header=False, title_justify="left")
     table.add_column("field", style="bold")
     table.add_column("value")
-    table.add_row("format", info.description + (f" — {info.detail}" if info.detail else ""))
+    detail = info.description + (f" — {info.detail}" if info.detail else "")
+    table.add_row("format", escape(detail))  # file text is not rich markup
     if camera.name:
-        table.add_row("name", camera.name)
+        table.add_row("name", escape(camera.name))
     table.add_row("model", camera.model)
     size = (
         f"{camera.width}x{camera.height}"
@@ -61,7 +63,7 @@ def show(
         ("skew", float(camera.K[0, 1])),
     ):
         table.add_row(label, _g(value))
-    table.add_row("dist", "[" + ", ".join(_g(float(v)) for v in camera.dist) + "]")
+    table.add_row("dist", escape("[" + ", ".join(_g(float(v)) for v in camera.dist) + "]"))
     fov = fov_deg(camera)
     if fov is not None:
         table.add_row("hfov", f"{fov[0]:.2f} deg")

@@ -1,0 +1,147 @@
+"""``markerservo camera show/convert`` through the real CLI entry point."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from markerservo.camera import CameraModel
+from markerservo.camera_files import load_camera
+from markerservo.cli import main
+
+K = np.array([[612.5, 0.0, 321.25], [0.0, 610.75, 239.5], [0.0, 0.0, 1.0]])
+DIST = np.array([0.12, -0.25, 1e-3, -2e-4, 0.03])
+
+
+def run(argv: list[str]) -> int:
+    """main() returns 1 on a user error; typer ends a successful command with SystemExit."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+
+
+@pytest.fixture
+def ros_file(tmp_path: Path) -> Path:
+    path = tmp_path / "ost.yaml"
+    CameraModel(K, DIST, 640, 480, name="front").save(path)
+    return path
+
+
+def test_show_json_is_exactly_to_dict(ros_file: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert run(["camera", "show", str(ros_file), "--json"]) == 0
+    out = capsys.readouterr().out
+    assert json.loads(out) == CameraModel(K, DIST, 640, 480).to_dict()
+    assert out.count("\n") == 1  # one JSON object on one line, nothing else
+
+
+def test_show_json_without_size_gives_nulls(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "c.yml"
+    CameraModel(K, DIST).save(path)
+    assert run(["camera", "show", str(path), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["width"] is None and doc["height"] is None
+    assert doc["K"] == K.tolist()
+
+
+def test_show_table(ros_file: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert run(["camera", "show", str(ros_file)]) == 0
+    out = capsys.readouterr().out
+    for text in ("ROS camera_info YAML", "front", "plumb_bob", "640x480", "612.5", "321.25"):
+        assert text in out
+    # hfov = 2 atan(640 / (2 * 612.5)) = 55.17 deg
+    assert "hfov" in out and "55.17 deg" in out and "vfov" in out
+
+
+def test_show_table_real_matlab_without_size(
+    real_data: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = real_data / "matlab" / "cameraParams_IntrinsicMatrix_style.mat"
+    assert run(["camera", "show", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "MATLAB" in out and "not stored" in out and "hfov" not in out
+    assert "658.698" in out  # cx after the 1-based -> 0-based shift (MATLAB 659.6976)
+    assert "-1.62478" in out  # skew kept
+
+
+def test_show_escapes_names(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "c.yml"
+    CameraModel(K, DIST, name="[bold]cam").save(path)
+    assert run(["camera", "show", str(path)]) == 0
+    assert "[bold]cam" in capsys.readouterr().out
+
+
+def test_convert_prints_one_line_and_round_trips(
+    ros_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    for ext in (".xml", ".yml", ".json", ".mat"):
+        out_path = tmp_path / f"out{ext}"
+        assert run(["camera", "convert", str(ros_file), str(out_path)]) == 0
+        out = capsys.readouterr().out
+        assert out.count("\n") == 1 and out.startswith(f"wrote {out_path}")
+        back = load_camera(out_path)
+        np.testing.assert_array_equal(back.K, K)
+        np.testing.assert_array_equal(back.dist, DIST)
+        assert back.size == (640, 480)
+
+
+def test_convert_real_matlab_to_ros(
+    real_data: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out_path = tmp_path / "from_matlab.yaml"
+    src = real_data / "matlab" / "cameraParams_K_style.mat"
+    assert run(["camera", "convert", str(src), str(out_path)]) == 0
+    assert "ROS camera_info YAML" in capsys.readouterr().out
+    cam = load_camera(out_path)
+    assert cam.cx == pytest.approx(326.27888401, rel=1e-9)
+    assert cam.size == (640, 480)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["camera", "show", "{tmp}/missing.yaml"], "no such file"),
+        (["camera", "convert", "{ros}", "{tmp}/out.txt"], "cannot tell the format"),
+        (["camera", "convert", "{ros}", "{ros}"], "same file"),
+        (["camera", "show", "{tmp}/bad.json"], "is not valid JSON"),
+        # brackets in a message are text, not rich markup
+        (["camera", "show", "{tmp}/size.yml"], "image_size must be [width, height]"),
+    ],
+)
+def test_user_errors_are_one_line(
+    argv: list[str],
+    message: str,
+    ros_file: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    (tmp_path / "bad.json").write_text('{"K": [[1, 0')
+    (tmp_path / "size.yml").write_text(
+        "%YAML:1.0\nK: [300, 0, 320, 0, 300, 240, 0, 0, 1]\nimage_size: [640, 480, 3]\n"
+    )
+    args = [a.format(tmp=tmp_path, ros=ros_file) for a in argv]
+    assert run(args) == 1
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert err.strip().count("\n") == 0 and err.startswith("error:")
+
+
+def test_python_dash_m_subprocess(ros_file: Path, tmp_path: Path) -> None:
+    root = Path(__file__).resolve().parents[1]
+    cmd = [sys.executable, "-m", "markerservo", "camera", "show", str(ros_file), "--json"]
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=root, timeout=60, check=False)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout) == load_camera(ros_file).to_dict()
+    bad = tmp_path / "empty.yaml"
+    bad.write_text("")
+    cmd[-2] = str(bad)
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=root, timeout=60, check=False)
+    assert done.returncode == 1
+    assert "empty.yaml: is empty" in done.stderr and "Traceback" not in done.stderr
