@@ -365,3 +365,25 @@ def test_hud_lines_text() -> None:
     lines = hud_lines("ALIGN", Command(0.0, 0.05, 0.0), {"distance_error_m": math.nan})
     assert "vy +0.050" in lines[-1]
     assert "e_d --" in lines[-2] and "e_th --" in lines[-2]
+
+
+def test_caller_state_events_are_not_duplicated(tmp_path: Path) -> None:
+    rec = _recorder(tmp_path, video=False)
+    transition = {"t": 0.1, "from": "SEARCH", "to": "TRACK", "why": "marker 7 seen"}
+    rec.sample(0.0, state="SEARCH", command=(0.0, 0.5))
+    rec.event(0.1, "state", **transition)
+    rec.sample(0.1, state="TRACK", command=(0.1, 0.0))
+    rec.sample(0.2, state="STOPPED", command=(0.0, 0.0))
+    rec.close(success=True, reason="ok")
+    events = [json.loads(x) for x in (tmp_path / "events.jsonl").read_text().splitlines()]
+    states = [(e["to"], e.get("why")) for e in events if e["kind"] == "state"]
+    assert states == [("SEARCH", None), ("TRACK", "marker 7 seen"), ("STOPPED", None)]
+
+    quiet = _recorder(tmp_path / "quiet", video=False, state_events=False)
+    quiet.sample(0.0, state="SEARCH", command=(0.0, 0.5))
+    quiet.sample(0.1, state="TRACK", command=(0.0, 0.5))
+    quiet.close(success=False, reason="x")
+    kinds = [
+        json.loads(x)["kind"] for x in (tmp_path / "quiet/events.jsonl").read_text().splitlines()
+    ]
+    assert kinds == ["start", "end"]

@@ -77,6 +77,11 @@ class RunRecorder:
     ``v_min``) and copied into ``metrics.json``. ``t_start`` is the clock value at which the
     run starts (0 in the simulator; the first stamp on a live robot): ``sim_time_s`` and
     ``time_to_goal_s`` are measured from it.
+
+    With ``state_events`` a change of the sampled state is logged as a ``state`` event. A
+    caller that logs its own (e.g. a behaviour's ``Transition`` with its ``why``) writes
+    ``event(tr.t, "state", **tr.to_dict())`` before the step's ``sample``: the recorder
+    then sees no change and writes no duplicate (or pass ``state_events=False``).
     """
 
     def __init__(
@@ -93,6 +98,7 @@ class RunRecorder:
         distance_tolerance_m: float | None = 0.05,
         heading_tolerance_rad: float | None = math.radians(10.0),
         t_start: float = 0.0,
+        state_events: bool = True,
     ) -> None:
         if not (math.isfinite(fps) and fps > 0):
             raise MarkerServoError(f"recorder frame rate must be positive, got {fps!r}")
@@ -113,6 +119,7 @@ class RunRecorder:
         self.distance_tolerance_m = distance_tolerance_m
         self.heading_tolerance_rad = heading_tolerance_rad
         self.t_start = float(t_start)
+        self.state_events = bool(state_events)
         self.samples: list[Sample] = []
         self.geometry = SceneGeometry()
         self._figure_hooks: dict[str, FigureHook] = {}
@@ -193,15 +200,23 @@ class RunRecorder:
         if math.isfinite(s.t):
             self._last_t = max(self._last_t, s.t)
         if s.state != self._last_state:
-            self.event(s.t, "state", **{"from": self._last_state, "to": s.state})
+            if self.state_events:
+                self.event(s.t, "state", **{"from": self._last_state, "to": s.state})
             self._last_state = s.state
 
-    def event(self, t: float, kind: str, **data: Any) -> None:
-        """Write ``{"t": t, "kind": kind, **data}`` as one line of ``events.jsonl`` now."""
+    def event(self, t: float, kind: str, /, **data: Any) -> None:
+        """Write ``{"t": t, "kind": kind, **data}`` as one line of ``events.jsonl`` now.
+
+        ``t`` and ``kind`` are positional, so ``data`` may itself hold (ignored) ``t``/``kind``
+        keys, e.g. ``rec.event(tr.t, "state", **tr.to_dict())``.
+        """
         if self._events is None:
             return
         self._last_t = max(self._last_t, float(t)) if math.isfinite(t) else self._last_t
-        line = json.dumps(json_safe({"t": t, "kind": kind, **data}), allow_nan=False)
+        if kind == "state" and isinstance(data.get("to"), str):
+            self._last_state = data["to"]
+        row = {"t": t, "kind": kind, **{k: v for k, v in data.items() if k not in ("t", "kind")}}
+        line = json.dumps(json_safe(row), allow_nan=False)
         self._events.write(line + "\n")
 
     def set_scene_geometry(
