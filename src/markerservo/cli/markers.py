@@ -2,8 +2,51 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
+from rich.console import Console
+
+from markerservo.errors import MarkerServoError
+from markerservo.markers import DEFAULT_DICTIONARY, parse_ids
+from markerservo.sheets import A4_MM, SheetSpec, write_pdf, write_pngs
 
 app = typer.Typer(
     help="Printable marker sheets (PDF at true scale, or PNGs).", no_args_is_help=True
 )
+
+err = Console(stderr=True, highlight=False, soft_wrap=True)
+
+PAGES_MM = {"a4": A4_MM, "letter": (215.9, 279.4), "a3": (297.0, 420.0)}
+
+
+@app.command("generate", no_args_is_help=True)
+def generate(
+    out: str = typer.Option(
+        ..., "--out", "-o", help="sheet.pdf (true-scale PDF) or a folder DIR/ (one PNG per id)."
+    ),
+    dictionary: str = typer.Option(DEFAULT_DICTIONARY, "--dict", "-d", help="e.g. 5X5_250."),
+    ids: str = typer.Option("0-9", "--ids", help="Ids to print, e.g. '0-9,74'."),
+    size_mm: float = typer.Option(
+        100.0, "--size-mm", help="Edge of the black square in mm (what --marker-size measures)."
+    ),
+    quiet: int = typer.Option(1, "--quiet-modules", min=1, help="White margin, in modules."),
+    page: str = typer.Option("a4", "--page", help="Paper for the PDF: a4, letter or a3."),
+    dpi: float = typer.Option(300.0, "--dpi", min=50.0, help="Minimum print resolution of PNGs."),
+) -> None:
+    """Write markers at true physical size: a PDF sheet, or PNGs carrying their DPI."""
+    paper = PAGES_MM.get(page.lower())
+    if paper is None:
+        raise MarkerServoError(f"unknown page size {page!r}; use one of {', '.join(PAGES_MM)}")
+    spec = SheetSpec(dictionary, parse_ids(ids), size_mm, quiet_modules=quiet, page_mm=paper)
+    p = Path(out)
+    if p.suffix.lower() == ".pdf":
+        pages = write_pdf(spec, p)
+        err.print(f"wrote {p}: {len(spec.ids)} marker(s) on {pages} page(s), {size_mm:g} mm")
+        return
+    if p.suffix and not p.is_dir() and not out.endswith(("/", "\\")):
+        raise MarkerServoError(
+            f"--out {out}: give a .pdf file, or a folder (ending in /) for one PNG per marker"
+        )
+    paths = write_pngs(spec, p, min_dpi=dpi)
+    err.print(f"wrote {len(paths)} PNG(s) to {p}/, each printing at {size_mm:g} mm")
