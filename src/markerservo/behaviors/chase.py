@@ -1,0 +1,130 @@
+"""Seed 000 task 3, VisualServoing "Chase": SEARCH (constant rotation) -> TRACK (the chase
+P-law of ``markerservo.control.chase``) -> STOPPED at the goal (< 5 cm and < 10°).
+
+Back to TRACK when the marker moves away from the goal (with hysteresis: the resume
+thresholds are wider than the stop ones, so noise at the boundary does not chatter). When
+the marker is lost: LOST holds still for ``lost_timeout`` seconds (a dropped detection or a
+marker that passes behind something), then SEARCH turns towards the side where it was last
+seen.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from markerservo.behaviors.base import NAN, Behavior, select_target
+from markerservo.control.chase import ChaseParams, chase_command
+from markerservo.errors import MarkerServoError
+from markerservo.messages import Command, MarkerObservation, Observation
+
+SEARCH, TRACK, STOPPED, LOST = "SEARCH", "TRACK", "STOPPED", "LOST"
+
+
+@dataclass(frozen=True)
+class ChaseBehaviorParams:
+    """Chase-law numbers (seed 000 defaults, see ``ChaseParams``) plus the state machine's.
+
+    ``search_w`` (rad/s) initial search rate and direction (+ = left); ``lost_timeout`` (s)
+    hold time before searching; ``resume_distance`` / ``resume_angle``: leave STOPPED when
+    |e_d| or |e_θ| exceed them (1.5x the stop thresholds); ``finish_on_goal``: end the
+    behaviour (done, success) on reaching STOPPED instead of standing guard.
+    """
+
+    k_lin: float = ChaseParams.k_lin
+    k_ang: float = ChaseParams.k_ang
+    d_desired: float = ChaseParams.d_desired
+    v_max: float = ChaseParams.v_max
+    w_max: float = ChaseParams.w_max
+    stop_distance: float = ChaseParams.stop_distance
+    stop_angle: float = ChaseParams.stop_angle
+    search_w: float = 0.5
+    lost_timeout: float = 1.0
+    resume_distance: float = 0.075
+    resume_angle: float = math.radians(15.0)
+    target_id: int | None = None
+    finish_on_goal: bool = False
+    max_stale_time: float = 0.5
+
+    def __post_init__(self) -> None:
+        self.chase  # noqa: B018 -- validates the law's numbers
+        if not (math.isfinite(self.search_w) and self.search_w != 0):
+            raise MarkerServoError("chase: search_w must be a non-zero finite rate (rad/s)")
+        if not (self.lost_timeout >= 0 and self.max_stale_time >= 0):
+            raise MarkerServoError("chase: lost_timeout and max_stale_time must be >= 0 s")
+        if self.resume_distance < self.stop_distance or self.resume_angle < self.stop_angle:
+            raise MarkerServoError("chase: resume thresholds must be >= the stop thresholds")
+
+    @property
+    def chase(self) -> ChaseParams:
+        return ChaseParams(
+            self.k_lin,
+            self.k_ang,
+            self.d_desired,
+            self.v_max,
+            self.w_max,
+            self.stop_distance,
+            self.stop_angle,
+        )
+
+
+class ChaseBehavior(Behavior[ChaseBehaviorParams]):
+    name = "chase"
+    params_type = ChaseBehaviorParams
+    initial_state = SEARCH
+
+    def reset(self) -> None:
+        super().reset()
+        self._search_sign = math.copysign(1.0, self.params.search_w)
+        self._lost_since = NAN
+        self._last_bearing = NAN
+
+    def _track(self, m: MarkerObservation) -> Command:
+        out = chase_command(m.T_base_marker, self.params.chase)
+        self._set_telemetry(out.e_d, out.e_theta, m.id, distance_m=m.distance)
+        self._last_bearing = out.e_theta
+        p = self.params
+        if self.state == STOPPED:
+            if abs(out.e_d) > p.resume_distance or abs(out.e_theta) > p.resume_angle:
+                self._go(
+                    TRACK,
+                    f"marker {m.id} moved away (e_d {out.e_d:.3f} m, "
+                    f"e_θ {math.degrees(out.e_theta):.1f}°)",
+                )
+            else:
+                return Command.stop()
+        if out.at_goal:
+            why = f"goal reached (e_d {out.e_d:.3f} m, e_θ {math.degrees(out.e_theta):.1f}°)"
+            if p.finish_on_goal:
+                self._finish(True, STOPPED, why)
+            else:
+                self._go(STOPPED, why)
+            return Command.stop()
+        return out.command
+
+    def _step(self, obs: Observation) -> Command:
+        p = self.params
+        if not obs.image_seen:
+            return self._no_image(p.max_stale_time)
+        m = select_target(obs, p.target_id)
+        if m is not None:
+            if self.state in (SEARCH, LOST):
+                self._go(TRACK, f"marker {m.id} in view")
+            return self._track(m)
+        # no marker in this frame
+        if self.state in (TRACK, STOPPED):
+            self._lost_since = obs.t
+            self._go(LOST, "marker left the view")
+        if self.state == LOST and obs.t - self._lost_since >= p.lost_timeout:
+            side = self._last_bearing
+            if math.isfinite(side):
+                self._search_sign = 1.0 if side >= 0 else -1.0
+            self._go(
+                SEARCH,
+                f"lost for {obs.t - self._lost_since:.2f} s, searching "
+                + ("left" if self._search_sign > 0 else "right"),
+            )
+        self._set_telemetry(NAN, NAN, NAN)
+        if self.state == LOST:
+            return Command.stop()
+        return Command(0.0, 0.0, self._search_sign * abs(p.search_w))

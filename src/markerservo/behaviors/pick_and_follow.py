@@ -1,0 +1,317 @@
+"""Seed 001 on a RoboMaster EP: pick up a marked box, then follow a marked Thymio.
+
+    ALIGN     PBVS until the tool frame (the gripper, T_cam_tool) sits at the goal offset in
+              front of the box marker and the commanded speed is small ("the stopping
+              condition of the alignment has been set as a threshold on the speed")
+    APPROACH  forward 0.14 m measured by odometry
+    GRASP     close the gripper, wait 1 s
+    BACK_OFF  backwards 0.25 m by odometry
+    SEARCH    rotate until the Thymio's marker (id 74) is seen
+    FOLLOW    PBVS keeping the tool ``follow_distance`` in front of the Thymio marker
+    RELEASE   close to the Thymio and slow for 3 s: open the gripper -> DONE
+    FAILED    any state that exceeds its timeout; ``reason`` names the state
+
+Boxes carry markers 55, 56 and 57 (seed 001 §3.4.2); which one to pick is ``box_id``.
+
+Geometry (document of the defaults): the camera is on the arm looking forward; the tool
+frame has the camera's optical orientation (z forward, y down) and sits 7 cm below and
+12 cm ahead of the camera (``tool_offset`` = (0, 0.07, 0.12) in the optical frame), roughly
+the RoboMaster EP's gripper centre with the arm in its default pose. ALIGN puts that point
+at seed 001's offset (0, 0.05, 0.32) m in the box marker frame (5 cm above the marker
+centre, which a base cannot change, and 0.32 m out of its face); APPROACH then drives it
+0.14 m closer, to 0.18 m in front of the marker plane. A scene must put the graspable part
+of the box there (or change the offsets).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from markerservo.behaviors.base import NAN, Behavior, select_target
+from markerservo.control.pbvs import (
+    SEED_001_OFFSET,
+    PbvsParams,
+    PlanarError,
+    differential_command,
+    goal_in_front_of_marker,
+    holonomic_command,
+    planar_error,
+)
+from markerservo.errors import MarkerServoError
+from markerservo.messages import Command, MarkerObservation, Observation, Odometry
+from markerservo.pose import se3
+
+ALIGN, APPROACH, GRASP, BACK_OFF = "ALIGN", "APPROACH", "GRASP", "BACK_OFF"
+SEARCH, FOLLOW, RELEASE, DONE, FAILED = "SEARCH", "FOLLOW", "RELEASE", "DONE", "FAILED"
+
+BOX_IDS = (55, 56, 57)
+THYMIO_ID = 74
+
+
+@dataclass(frozen=True)
+class PickAndFollowParams:
+    box_id: int = 55
+    thymio_id: int = THYMIO_ID
+    holonomic: bool = True  # RoboMaster EP (vx, vy, ω); False: differential-drive PBVS
+    tool_offset: tuple[float, float, float] = (0.0, 0.07, 0.12)  # T_cam_tool translation (m)
+    align_offset: tuple[float, float, float] = SEED_001_OFFSET  # tool goal in the box frame
+    follow_distance: float = 0.35  # tool in front of the Thymio marker (m)
+    lambda_t: float = 0.5  # PBVS gains (1/s), see PbvsParams
+    lambda_r: float = 0.8
+    pbvs_v_max: float = 0.3  # PBVS speed bound that keeps the path straight (m/s)
+    pbvs_w_max: float = 1.0
+    align_speed_threshold: float = 0.01  # m/s: ALIGN done when slower than this ...
+    align_w_threshold: float = 0.02  # rad/s ... and turning slower than this
+    approach_distance: float = 0.14  # seed 001 §3.2
+    approach_speed: float = 0.05
+    grasp_time: float = 1.0  # seed 001: "a delay of one second"
+    back_off_distance: float = 0.25  # seed 001 §3.2
+    back_off_speed: float = 0.1
+    search_w: float = 0.4  # rad/s while searching (+ = left)
+    lost_timeout: float = 1.0  # hold still this long before searching again
+    release_distance: float = 0.05  # "close": planar error to the follow goal (m)
+    release_speed_threshold: float = 0.02  # "slow": commanded speed (m/s)
+    release_delay: float = 3.0  # seed 001: "drops the object after three seconds"
+    align_timeout: float = 40.0
+    approach_timeout: float = 10.0
+    back_off_timeout: float = 10.0
+    search_timeout: float = 30.0
+    follow_timeout: float = 180.0
+    release_timeout: float = 20.0
+    max_stale_time: float = 0.5
+
+    def __post_init__(self) -> None:
+        positive = (
+            "follow_distance",
+            "approach_distance",
+            "approach_speed",
+            "back_off_distance",
+            "back_off_speed",
+            "pbvs_v_max",
+            "pbvs_w_max",
+            "align_speed_threshold",
+            "align_w_threshold",
+            "release_distance",
+            "release_speed_threshold",
+        )
+        for name in positive:
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise MarkerServoError(f"pick-and-follow: {name} must be > 0, got {v!r}")
+        for name in ("grasp_time", "lost_timeout", "release_delay", "max_stale_time"):
+            if not getattr(self, name) >= 0:
+                raise MarkerServoError(f"pick-and-follow: {name} must be >= 0 s")
+        for name in (
+            "align_timeout",
+            "approach_timeout",
+            "back_off_timeout",
+            "search_timeout",
+            "follow_timeout",
+            "release_timeout",
+        ):
+            if not getattr(self, name) > 0:
+                raise MarkerServoError(f"pick-and-follow: {name} must be > 0 s")
+        if self.release_timeout <= self.release_delay:
+            raise MarkerServoError("pick-and-follow: release_timeout must exceed release_delay")
+        if self.box_id == self.thymio_id:
+            raise MarkerServoError("pick-and-follow: box_id and thymio_id must differ")
+        if len(self.tool_offset) != 3 or len(self.align_offset) != 3:
+            raise MarkerServoError(
+                "pick-and-follow: tool_offset and align_offset are (x, y, z) in metres"
+            )
+
+    @property
+    def T_cam_tool(self) -> np.ndarray:
+        return se3(None, self.tool_offset)
+
+    @property
+    def pbvs(self) -> PbvsParams:
+        return PbvsParams(
+            lambda_t=self.lambda_t,
+            lambda_r=self.lambda_r,
+            v_max=self.pbvs_v_max,
+            w_max=self.pbvs_w_max,
+        )
+
+
+def _speed(cmd: Command) -> float:
+    return math.hypot(cmd.v, cmd.vy)
+
+
+class PickAndFollow(Behavior[PickAndFollowParams]):
+    name = "pick-and-follow"
+    params_type = PickAndFollowParams
+    initial_state = ALIGN
+
+    def reset(self) -> None:
+        super().reset()
+        self._start_odom: Odometry | None = None
+        self._last_seen_t = NAN
+        self._last_bearing = NAN
+        self._close_since = NAN
+        self._started = False
+
+    # -- helpers ----------------------------------------------------------------------------
+    def _enter(self, to: str, why: str, obs: Observation) -> None:
+        self._go(to, why)
+        self._start_odom = obs.odometry
+        self._close_since = NAN
+        self._last_seen_t = NAN
+
+    def _fail(self, why: str) -> Command:
+        self._finish(False, FAILED, why)
+        return Command.stop()
+
+    def _servo(
+        self, obs: Observation, m: MarkerObservation, offset: tuple[float, float, float]
+    ) -> tuple[Command, PlanarError]:
+        p = self.params
+        T_base_cam = m.T_base_marker @ np.linalg.inv(m.T_cam_marker)
+        err = planar_error(
+            T_base_cam, m.T_cam_marker, goal_in_front_of_marker(offset), p.T_cam_tool
+        )
+        law = holonomic_command if p.holonomic else differential_command
+        cmd = law(err, p.pbvs)
+        self._last_seen_t = obs.t
+        self._last_bearing = m.bearing
+        self._set_telemetry(err.distance, err.yaw, m.id, error_x_m=err.x, error_y_m=err.y)
+        return cmd, err
+
+    def _lost(self, obs: Observation, marker_id: int) -> Command:
+        """Target not in this frame: hold briefly, then turn towards where it was last seen."""
+        p = self.params
+        self._set_telemetry(NAN, NAN, marker_id)
+        if math.isfinite(self._last_seen_t) and obs.t - self._last_seen_t < p.lost_timeout:
+            return Command.stop()
+        if math.isfinite(self._last_bearing):
+            sign = 1.0 if self._last_bearing >= 0 else -1.0
+        else:
+            sign = math.copysign(1.0, p.search_w)
+        return Command(0.0, 0.0, sign * abs(p.search_w))
+
+    def _travelled(self, obs: Observation) -> float | None:
+        if obs.odometry is None:
+            return None
+        if self._start_odom is None:  # entered without odometry: start counting now
+            self._start_odom = obs.odometry
+        return math.hypot(obs.odometry.x - self._start_odom.x, obs.odometry.y - self._start_odom.y)
+
+    # -- the machine ------------------------------------------------------------------------
+    def _step(self, obs: Observation) -> Command:
+        p = self.params
+        timeout = {
+            ALIGN: p.align_timeout,
+            APPROACH: p.approach_timeout,
+            BACK_OFF: p.back_off_timeout,
+            SEARCH: p.search_timeout,
+            FOLLOW: p.follow_timeout,
+            RELEASE: p.release_timeout,
+        }.get(self.state)
+        if timeout is not None and self.time_in_state > timeout:
+            detail = {
+                ALIGN: f"box marker {p.box_id} not aligned",
+                APPROACH: f"did not drive {p.approach_distance:g} m by odometry",
+                BACK_OFF: f"did not back off {p.back_off_distance:g} m by odometry",
+                SEARCH: f"Thymio marker {p.thymio_id} not found",
+                FOLLOW: f"never close to and slow behind marker {p.thymio_id}",
+                RELEASE: "could not hold close and slow for the release delay",
+            }[self.state]
+            return self._fail(f"{self.state} timed out after {timeout:g} s: {detail}")
+        if self.state == ALIGN:
+            return self._align(obs)
+        if self.state in (APPROACH, BACK_OFF):
+            return self._drive(obs)
+        if self.state == GRASP:
+            return self._grasp(obs)
+        if self.state == SEARCH:
+            return self._search(obs)
+        if self.state in (FOLLOW, RELEASE):
+            return self._follow(obs)
+        return Command.stop()
+
+    def _align(self, obs: Observation) -> Command:
+        p = self.params
+        first = not self._started
+        self._started = True
+        if not obs.image_seen:
+            cmd = self._no_image(p.max_stale_time)
+        else:
+            m = select_target(obs, p.box_id)
+            if m is None:
+                cmd = self._lost(obs, p.box_id)
+            else:
+                cmd, err = self._servo(obs, m, p.align_offset)
+                if _speed(cmd) < p.align_speed_threshold and abs(cmd.w) < p.align_w_threshold:
+                    self._enter(
+                        APPROACH,
+                        f"aligned to box {p.box_id} (tool error {err.distance * 100:.1f} cm, "
+                        f"{math.degrees(err.yaw):.1f}°)",
+                        obs,
+                    )
+                    return self._drive(obs)
+        # the gripper starts open so that it can wrap around the box
+        return cmd.with_gripper("open") if first else cmd
+
+    def _drive(self, obs: Observation) -> Command:
+        p = self.params
+        forward = self.state == APPROACH
+        goal = p.approach_distance if forward else p.back_off_distance
+        done = self._travelled(obs)
+        if done is None:
+            return self._fail(f"{self.state} needs odometry and the observation has none")
+        remaining = goal - done
+        self._set_telemetry(remaining, NAN, p.box_id, travelled_m=done)
+        if remaining <= 0:
+            if forward:
+                self._enter(GRASP, f"drove {done:.3f} m forward", obs)
+                return self._grasp(obs)
+            self._enter(SEARCH, f"backed off {done:.3f} m", obs)
+            return self._search(obs)
+        speed = p.approach_speed if forward else p.back_off_speed
+        return Command(speed if forward else -speed, 0.0, 0.0)
+
+    def _grasp(self, obs: Observation) -> Command:
+        p = self.params
+        if self.time_in_state >= p.grasp_time:
+            self._enter(BACK_OFF, f"gripper closed for {self.time_in_state:.2f} s", obs)
+            return self._drive(obs)
+        return Command.stop("close")
+
+    def _search(self, obs: Observation) -> Command:
+        p = self.params
+        if not obs.image_seen:
+            return self._no_image(p.max_stale_time)
+        m = select_target(obs, p.thymio_id)
+        if m is None:
+            self._set_telemetry(NAN, NAN, p.thymio_id)
+            return Command(0.0, 0.0, p.search_w)
+        self._enter(FOLLOW, f"Thymio marker {p.thymio_id} in view", obs)
+        return self._follow(obs)
+
+    def _follow(self, obs: Observation) -> Command:
+        p = self.params
+        if not obs.image_seen:
+            return self._no_image(p.max_stale_time)
+        m = select_target(obs, p.thymio_id)
+        if m is None:
+            if self.state == RELEASE:
+                self._go(FOLLOW, f"Thymio marker {p.thymio_id} lost during release")
+            if math.isfinite(self._last_seen_t) and obs.t - self._last_seen_t >= p.lost_timeout:
+                self._enter(SEARCH, f"Thymio marker lost for {p.lost_timeout:g} s", obs)
+                return self._search(obs)
+            return self._lost(obs, p.thymio_id)
+        cmd, err = self._servo(obs, m, (0.0, 0.0, p.follow_distance))
+        close_slow = err.distance < p.release_distance and _speed(cmd) < p.release_speed_threshold
+        if self.state == FOLLOW and close_slow:
+            self._go(RELEASE, f"close ({err.distance * 100:.1f} cm) and slow behind the Thymio")
+            self._close_since = obs.t
+        elif self.state == RELEASE and not close_slow:
+            self._go(FOLLOW, "the Thymio moved on")
+            self._close_since = NAN
+        if self.state == RELEASE and obs.t - self._close_since >= p.release_delay:
+            self._finish(True, DONE, f"released the box after {p.release_delay:g} s close and slow")
+            return Command.stop("open")
+        return cmd

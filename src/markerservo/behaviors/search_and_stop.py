@@ -1,0 +1,56 @@
+"""Seed 000 task 2, SearchAndStop: "If no marker is detected: the robot rotates. If a marker
+is detected: the robot stops immediately. If the marker is removed from the FOV: the robot
+resumes rotation until a marker is found again."
+
+States: SEARCH (rotate in place) <-> STOPPED. It never finishes on its own.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from markerservo.behaviors.base import NAN, Behavior, select_target
+from markerservo.errors import MarkerServoError
+from markerservo.messages import Command, Observation
+
+SEARCH, STOPPED = "SEARCH", "STOPPED"
+
+
+@dataclass(frozen=True)
+class SearchAndStopParams:
+    """``search_w``: yaw rate while searching (rad/s, + = left); the seed gives none, 0.5 rad/s
+    turns a full circle in 12.6 s, slow enough for a 10 Hz camera to see a marker pass through
+    a 60° field of view in ~20 frames. ``target_id``: only this marker stops the robot (None:
+    any marker). ``max_stale_time``: how long to repeat the last command without a frame."""
+
+    search_w: float = 0.5
+    target_id: int | None = None
+    max_stale_time: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.search_w) or self.search_w == 0:
+            raise MarkerServoError(
+                "search-and-stop: search_w must be a non-zero finite rate (rad/s)"
+            )
+        if not self.max_stale_time >= 0:
+            raise MarkerServoError("search-and-stop: max_stale_time must be >= 0 s")
+
+
+class SearchAndStop(Behavior[SearchAndStopParams]):
+    name = "search-and-stop"
+    params_type = SearchAndStopParams
+    initial_state = SEARCH
+
+    def _step(self, obs: Observation) -> Command:
+        p = self.params
+        if not obs.image_seen:  # no frame: nothing is known to have changed
+            return self._no_image(p.max_stale_time)
+        m = select_target(obs, p.target_id)
+        if m is None:
+            self._go(SEARCH, "no marker in view")
+            self._set_telemetry(NAN, NAN, NAN)
+            return Command(0.0, 0.0, p.search_w)
+        self._go(STOPPED, f"marker {m.id} detected")
+        self._set_telemetry(NAN, m.bearing, m.id, distance_m=m.distance)
+        return Command.stop()
