@@ -1,0 +1,114 @@
+"""Overhead of ``markerservo.markers.Detector`` over calling OpenCV's ArucoDetector directly.
+
+Same frames (rendered 5X5_250 markers at 0.5-2 m, clean and noisy, plus the 11 real
+AprilTag photos if ../shared/data is there), same parameters, same BGR input, the two
+calls interleaved (alternating which goes first) in one run. Prints the median time per
+frame of each and the ratio of their sums. Goal: wrapper / raw <= 1.05.
+
+    .venv/bin/python benchmarks/bench_detect.py [--reps 30]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))  # the test renderer
+from synthetic import Placed, pose_facing, render  # noqa: E402
+
+from markerservo.markers import Detector, default_parameters, get_dictionary  # noqa: E402
+
+REAL = ROOT.parent / "shared" / "data" / "real" / "apriltag"
+
+
+def rendered_frames() -> list[np.ndarray]:
+    rng = np.random.default_rng(0)
+    frames = []
+    for z in (0.5, 1.0, 2.0):
+        for k in range(4):
+            markers = [
+                Placed(
+                    "DICT_5X5_250",
+                    int(rng.integers(0, 250)),
+                    0.10,
+                    pose_facing(
+                        rng.uniform(-0.2, 0.2) * z,
+                        rng.uniform(-0.15, 0.15) * z,
+                        z,
+                        roll=rng.uniform(-3, 3),
+                        pitch=rng.uniform(-0.5, 0.5),
+                        yaw=rng.uniform(-0.5, 0.5),
+                    ),
+                )
+            ]
+            img = render(markers, noise_sigma=3.0 * (k % 2), seed=k)
+            frames.append(cv2.cvtColor(img, cv2.COLOR_GRAY2BGR))
+    return frames
+
+
+def real_frames() -> list[np.ndarray]:
+    if not REAL.is_dir():
+        return []
+    return [cv2.imread(str(p)) for p in sorted(REAL.glob("*.png"))]
+
+
+def bench(frames: list[np.ndarray], dictionary: str, reps: int) -> tuple[float, float, int, int]:
+    """(sum of median wrapper times, sum of median raw times, wrapper ids, raw ids)."""
+    wrapper = Detector(dictionary)
+    raw = cv2.aruco.ArucoDetector(get_dictionary(dictionary), default_parameters())
+    t_wrap: list[list[float]] = [[] for _ in frames]
+    t_raw: list[list[float]] = [[] for _ in frames]
+    n_wrap = n_raw = 0
+    for rep in range(reps):
+        for i, f in enumerate(frames):
+            order = (0, 1) if (rep + i) % 2 == 0 else (1, 0)
+            for which in order:
+                t0 = time.perf_counter()
+                if which == 0:
+                    dets = wrapper.detect(f)
+                    dt = time.perf_counter() - t0
+                    t_wrap[i].append(dt)
+                    n_wrap += len(dets) if rep == 0 else 0
+                else:
+                    _c, ids, _r = raw.detectMarkers(f)
+                    dt = time.perf_counter() - t0
+                    t_raw[i].append(dt)
+                    n_raw += (0 if ids is None else len(ids)) if rep == 0 else 0
+    med_w = sum(statistics.median(t) for t in t_wrap)
+    med_r = sum(statistics.median(t) for t in t_raw)
+    return med_w, med_r, n_wrap, n_raw
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--reps", type=int, default=30)
+    args = ap.parse_args()
+    cv2.setNumThreads(1)  # the machine is shared; one thread keeps the two calls comparable
+    suites = [("rendered 5X5_250", rendered_frames(), "DICT_5X5_250")]
+    real = real_frames()
+    if real:
+        suites.append(("real apriltag_36h11", real, "DICT_APRILTAG_36h11"))
+    else:
+        print(f"(real photos not found at {REAL}; rendered frames only)")
+    print(f"OpenCV {cv2.__version__}, {args.reps} repetitions, interleaved")
+    tot_w = tot_r = 0.0
+    for name, frames, dictionary in suites:
+        w, r, nw, nr = bench(frames, dictionary, args.reps)
+        tot_w, tot_r = tot_w + w, tot_r + r
+        print(
+            f"{name:22s} {len(frames):3d} frames  Detector {1e3 * w / len(frames):7.3f} ms/frame"
+            f"  raw {1e3 * r / len(frames):7.3f} ms/frame  ratio {w / r:.3f}"
+            f"  (markers found: {nw} vs {nr})"
+        )
+    print(f"overall ratio Detector/raw = {tot_w / tot_r:.3f}  (goal <= 1.05)")
+
+
+if __name__ == "__main__":
+    main()
