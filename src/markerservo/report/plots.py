@@ -315,13 +315,14 @@ def trajectory_figure(series: Series, geometry: SceneGeometry, *, title: str) ->
         ax.plot(
             *xy[-1], "s", ms=9, mfc="#e74c3c", mec="k", zorder=6, label=f"end (t={t[-1]:.1f} s)"
         )
+    arrow = 0.06 * _extent(series, geometry)  # arrows scale with the arena
     poses = series.poses[ok] if len(series.poses) == len(ok) else np.empty((0, 3))
     for idx in (0, -1) if len(poses) else ():
         px, py, pth = poses[idx]
         if math.isfinite(pth):  # heading at start and end
             ax.annotate(
                 "",
-                xy=(px + 0.18 * math.cos(pth), py + 0.18 * math.sin(pth)),
+                xy=(px + arrow * math.cos(pth), py + arrow * math.sin(pth)),
                 xytext=(px, py),
                 arrowprops={"arrowstyle": "-|>", "color": "k", "lw": 1.3},
                 zorder=6,
@@ -340,7 +341,7 @@ def trajectory_figure(series: Series, geometry: SceneGeometry, *, title: str) ->
         )
         ax.annotate(
             "",
-            xy=(m.x + c * 2.5 * m.size, m.y + s * 2.5 * m.size),
+            xy=(m.x + c * max(arrow, 2 * m.size), m.y + s * max(arrow, 2 * m.size)),
             xytext=(m.x, m.y),
             arrowprops={"arrowstyle": "-|>", "color": "#8e44ad", "lw": 1.5},
             zorder=5,
@@ -362,7 +363,7 @@ def trajectory_figure(series: Series, geometry: SceneGeometry, *, title: str) ->
         if gth is not None:
             ax.annotate(
                 "",
-                xy=(gx + 0.25 * math.cos(gth), gy + 0.25 * math.sin(gth)),
+                xy=(gx + arrow * math.cos(gth), gy + arrow * math.sin(gth)),
                 xytext=(gx, gy),
                 arrowprops={"arrowstyle": "-|>", "color": "goldenrod", "lw": 2},
                 zorder=7,
@@ -381,6 +382,21 @@ def trajectory_figure(series: Series, geometry: SceneGeometry, *, title: str) ->
             handles, labels, loc="outside lower center", ncols=4, fontsize="small", frameon=False
         )
     return fig
+
+
+def _extent(series: Series, geometry: SceneGeometry) -> float:
+    """Size (m) of the area the top view shows: the larger side of the bounding box."""
+    parts = [series.xy, series.odom_xy, *geometry.obstacles, *geometry.walls]
+    parts.append(np.array([[m.x, m.y] for m in geometry.markers]).reshape(-1, 2))
+    if geometry.goal is not None:
+        parts.append(np.array([geometry.goal[:2]]))
+    if geometry.planned_path is not None:
+        parts.append(geometry.planned_path)
+    pts = np.concatenate([p.reshape(-1, 2) for p in parts])
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) < 2:
+        return 1.0
+    return float(max(np.ptp(pts, axis=0).max(), 0.5))
 
 
 def save(fig: Figure, path: Any) -> None:
