@@ -63,8 +63,8 @@ class PickAndFollowParams:
     lambda_r: float = 0.8
     pbvs_v_max: float = 0.3  # PBVS speed bound that keeps the path straight (m/s)
     pbvs_w_max: float = 1.0
-    align_speed_threshold: float = 0.01  # m/s: ALIGN done when slower than this ...
-    align_w_threshold: float = 0.02  # rad/s ... and turning slower than this
+    align_speed_threshold: float = 0.005  # m/s: ALIGN done when slower (1 cm error at λ_t)
+    align_w_threshold: float = 0.01  # rad/s ... and turning slower (0.7° at λ_r)
     approach_distance: float = 0.14  # seed 001 §3.2
     approach_speed: float = 0.05
     grasp_time: float = 1.0  # seed 001: "a delay of one second"

@@ -1,0 +1,204 @@
+"""Seed 001 pick-and-follow on a synthetic holonomic RoboMaster: every state in order,
+the gripper sequence, and FAILED with a reason naming the state."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from markerservo.behaviors import make_behavior
+from markerservo.behaviors.pick_and_follow import (
+    ALIGN,
+    APPROACH,
+    BACK_OFF,
+    DONE,
+    FAILED,
+    FOLLOW,
+    GRASP,
+    RELEASE,
+    SEARCH,
+    PickAndFollow,
+)
+from markerservo.behaviors.synthetic import observation
+from markerservo.messages import Command, Observation, Odometry
+from markerservo.pose import forward_camera, inv, rot_z, se3
+
+T_BASE_CAM = forward_camera(0.1, 0.0, 0.25)
+DT = 0.05
+
+
+def world_marker(x: float, y: float, z: float, normal_heading: float) -> np.ndarray:
+    n = np.array([math.cos(normal_heading), math.sin(normal_heading), 0.0])
+    up = np.array([0.0, 0.0, 1.0])
+    return se3(np.column_stack([np.cross(up, n), up, n]), [x, y, z])
+
+
+class World:
+    """Holonomic base with perfect odometry; markers seen inside a 70° cone when facing us."""
+
+    def __init__(self) -> None:
+        self.pose = np.array([0.0, 0.0, 0.0])
+        self.markers: dict[int, np.ndarray] = {
+            55: world_marker(1.2, 0.3, 0.15, math.pi + math.radians(10)),
+            56: world_marker(1.2, -0.4, 0.15, math.pi),
+            74: world_marker(-0.6, 1.4, 0.1, math.radians(-60)),
+        }
+        self.image_every = 2  # camera at half the control rate
+        self.k = 0
+
+    def T_world_base(self) -> np.ndarray:
+        x, y, th = self.pose
+        return se3(rot_z(th), [x, y, 0.0])
+
+    def obs(self, t: float) -> Observation:
+        odo = Odometry(*self.pose, stamp=t)
+        self.k += 1
+        if self.k % self.image_every:
+            return observation(t, None, T_BASE_CAM, odo, image_seen=False)
+        T_world_cam = self.T_world_base() @ T_BASE_CAM
+        seen = {}
+        for i, T in self.markers.items():
+            Tcm = inv(T_world_cam) @ T
+            tc = Tcm[:3, 3]
+            facing = -Tcm[:3, 2] @ (tc / np.linalg.norm(tc))  # marker normal towards camera
+            if tc[2] > 0.05 and abs(math.atan2(tc[0], tc[2])) < math.radians(35) and facing > 0.3:
+                seen[i] = Tcm
+        return observation(t, seen, T_BASE_CAM, odo)
+
+    def move(self, cmd: Command) -> None:
+        x, y, th = self.pose
+        c, s = math.cos(th), math.sin(th)
+        self.pose = np.array(
+            [x + (c * cmd.v - s * cmd.vy) * DT, y + (s * cmd.v + c * cmd.vy) * DT, th + cmd.w * DT]
+        )
+
+
+def tool_in_marker(world: World, b: PickAndFollow, marker_id: int) -> np.ndarray:
+    T_world_tool = world.T_world_base() @ T_BASE_CAM @ b.params.T_cam_tool
+    return (inv(world.markers[marker_id]) @ T_world_tool)[:3, 3]
+
+
+def test_full_mission_visits_every_state_in_order() -> None:
+    world = World()
+    b = make_behavior("pick-and-follow", box_id=55)
+    assert isinstance(b, PickAndFollow)
+    grippers: list[tuple[str, str]] = []
+    tool_at_grasp = None
+    thymio_speed = 0.05
+    t = 0.0
+    while not b.done and t < 150.0:
+        cmd = b.step(world.obs(t))
+        assert cmd.is_finite()
+        if cmd.gripper:
+            grippers.append((b.state, cmd.gripper))
+        if b.state == GRASP and tool_at_grasp is None:
+            tool_at_grasp = tool_in_marker(world, b, 55)
+        if b.state in (FOLLOW, RELEASE) and t < 200 and thymio_speed > 0:
+            # the Thymio drives away along its heading for 6 s after being found, then stops
+            if not hasattr(world, "follow_t0"):
+                world.follow_t0 = t  # type: ignore[attr-defined]
+            if t - world.follow_t0 < 6.0:  # type: ignore[attr-defined]
+                T = world.markers[74]
+                T[:3, 3] -= T[:3, 2] * thymio_speed * DT
+        world.move(cmd)
+        t = round(t + DT, 10)
+    states = [ALIGN] + [e.to_state for e in b.transitions]
+    assert b.done and b.success, b.reason
+    # every state, in the seed's order (FOLLOW/RELEASE may alternate while the Thymio moves)
+    dedup = [s for i, s in enumerate(states) if i == 0 or s != states[i - 1]]
+    assert dedup[:6] == [ALIGN, APPROACH, GRASP, BACK_OFF, SEARCH, FOLLOW]
+    assert dedup[-2:] == [RELEASE, DONE]
+    assert {s for s in dedup} <= {ALIGN, APPROACH, GRASP, BACK_OFF, SEARCH, FOLLOW, RELEASE, DONE}
+    # gripper: opened at the start, closed while grasping, opened at the end
+    assert grippers[0] == (ALIGN, "open")
+    assert (GRASP, "close") in grippers
+    assert grippers[-1] == (DONE, "open")
+    # after ALIGN + APPROACH the tool is 0.32 - 0.14 = 0.18 m out of the box marker's face,
+    # centred on it (the 5 cm height of the seed offset is not reachable by a base)
+    assert tool_at_grasp is not None
+    assert tool_at_grasp[2] == pytest.approx(0.18, abs=0.015)
+    assert tool_at_grasp[0] == pytest.approx(0.0, abs=0.015)
+    # released close behind the Thymio marker, at the follow distance
+    assert tool_in_marker(world, b, 74)[2] == pytest.approx(0.35, abs=0.05)
+    # the release waited the seed's 3 s close and slow
+    rel = [e for e in b.transitions if e.to_state == RELEASE][-1]
+    done = next(e for e in b.transitions if e.to_state == DONE)
+    assert done.t - rel.t >= 3.0 - 1e-9
+    tel = b.telemetry()
+    assert set(tel) >= {"distance_error_m", "heading_error_rad", "target_id"}
+
+
+def test_back_off_distance_by_odometry() -> None:
+    b = PickAndFollow()
+    b._go(BACK_OFF, "test")  # enter BACK_OFF directly
+    x = 0.0
+    for k in range(200):
+        cmd = b.step(observation(k * DT, None, T_BASE_CAM, Odometry(x, 0.0, 0.0), image_seen=False))
+        if b.state != BACK_OFF:
+            break
+        assert cmd.v == pytest.approx(-0.1)
+        x += cmd.v * DT
+    assert b.state == SEARCH
+    assert x == pytest.approx(-0.25, abs=0.1 * DT + 1e-9)
+
+
+def test_box_never_seen_fails_in_align_with_reason() -> None:
+    b = make_behavior("pick-and-follow", box_id=57, align_timeout=5.0)
+    t = 0.0
+    cmd = Command.stop()
+    while not b.done and t < 10:
+        cmd = b.step(observation(t, {55: se3(None, [0, 0, 1.0])}, T_BASE_CAM, Odometry()))
+        if not b.done:
+            assert cmd.w != 0.0  # searching for the box while aligning
+        t = round(t + DT, 10)
+    assert b.state == FAILED and b.done and not b.success
+    assert b.reason.startswith("ALIGN timed out") and "57" in b.reason
+    assert cmd == Command.stop()
+    assert b.step(observation(t)) == Command.stop()  # stays stopped
+
+
+def test_approach_without_odometry_fails() -> None:
+    b = PickAndFollow()
+    b._go(APPROACH, "test")
+    b.step(observation(0.0))
+    assert b.state == FAILED and "APPROACH" in b.reason and "odometry" in b.reason
+
+
+def test_stuck_approach_times_out() -> None:
+    b = PickAndFollow(approach_timeout=2.0)
+    b._go(APPROACH, "test")
+    t = 0.0
+    while not b.done:
+        b.step(observation(t, None, T_BASE_CAM, Odometry(), image_seen=False))  # wheels slip
+        t = round(t + DT, 10)
+    assert b.reason.startswith("APPROACH timed out after 2 s")
+
+
+def test_thymio_lost_while_following_goes_back_to_search() -> None:
+    b = PickAndFollow(lost_timeout=0.5)
+    b._go(SEARCH, "test")
+    ahead = se3(world_marker(0, 0, 0, math.pi)[:3, :3] @ np.eye(3), [0.0, 0.0, 1.0])
+    T_cam = inv(T_BASE_CAM) @ se3(None, [1.0, 0.0, 0.25]) @ world_marker(0, 0, 0, math.pi)
+    b.step(observation(0.0, {74: T_cam}, T_BASE_CAM, Odometry()))
+    assert b.state == FOLLOW
+    cmd = b.step(observation(0.1, None, T_BASE_CAM, Odometry()))
+    assert b.state == FOLLOW and cmd == Command.stop()  # hold
+    b.step(observation(0.7, None, T_BASE_CAM, Odometry()))
+    assert b.state == SEARCH
+    assert ahead.shape == (4, 4)
+
+
+def test_bad_params() -> None:
+    from markerservo.errors import MarkerServoError
+
+    with pytest.raises(MarkerServoError):
+        make_behavior("pick-and-follow", box_id=74)
+    with pytest.raises(MarkerServoError):
+        make_behavior("pick-and-follow", release_timeout=1.0)
+    assert make_behavior("pick-and-follow", tool_offset="0,0.05,0.1").params.tool_offset == (
+        0.0,
+        0.05,
+        0.1,
+    )
