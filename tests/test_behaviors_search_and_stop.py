@@ -82,3 +82,16 @@ def test_registry_and_param_errors() -> None:
     b = make_behavior("search_and_stop", search_w="0.25", target_id="none")
     assert b.params.search_w == 0.25 and b.params.target_id is None
     assert make_behavior("search-and-stop", target_id="5").params.target_id == 5
+
+
+def test_target_selection_by_id_or_nearest() -> None:
+    from markerservo.behaviors import select_target
+
+    near, far = se3(None, [0.0, 0.0, 0.5]), se3(None, [0.0, 0.0, 2.0])
+    obs = observation(0.0, {55: far, 56: near, 57: se3(None, [0.0, 0.0, 1.0])})
+    assert select_target(obs).id == 56  # type: ignore[union-attr]
+    assert select_target(obs, 55).id == 55  # type: ignore[union-attr]
+    assert select_target(obs, 99) is None
+    assert select_target(obs, None, {55, 57}).id == 57  # type: ignore[union-attr]
+    bad = observation(0.0, {56: np.full((4, 4), np.nan), 55: far})
+    assert select_target(bad).id == 55  # type: ignore[union-attr]

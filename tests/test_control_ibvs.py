@@ -29,6 +29,7 @@ from markerservo.pose import (
     inv,
     marker_object_points,
     rot_x,
+    rot_z,
     se3,
 )
 
@@ -146,3 +147,35 @@ def test_bad_features() -> None:
         ibvs_law(np.zeros((4, 2)), np.zeros((3, 2)), 1.0)
     with pytest.raises(MarkerServoError):
         interaction_matrix(np.full((1, 2), np.nan), 1.0)
+
+
+@pytest.mark.parametrize(
+    ("depth", "mode"), [("pose", "current"), ("desired", "desired"), ("pose", "mean")]
+)
+def test_closed_loop_holonomic_base_reaches_the_desired_view(depth: str, mode: str) -> None:
+    from markerservo.behaviors.synthetic import marker_observation
+    from markerservo.control.ibvs import desired_marker_features, marker_ibvs_command
+
+    # a camera level on the base at marker height sees an upright marker: a planar base
+    # (vx, vy, ω) can reach the view from 0.5 m straight in front
+    T_base_cam = forward_camera(0.1, 0.0, 0.2)
+    up = np.array([0.0, 0.0, 1.0])
+    n = np.array([math.cos(math.pi - 0.3), math.sin(math.pi - 0.3), 0.0])
+    T_world_marker = se3(np.column_stack([np.cross(up, n), up, n]), [1.5, 0.3, 0.2])
+    size = 0.1
+    s_star, Z_star = desired_marker_features(size, se3(rot_x(math.pi), [0.0, 0.0, 0.5]))
+    x = y = th = 0.0
+    err = math.inf
+    for _ in range(250):
+        T_world_cam = se3(rot_z(th), [x, y, 0.0]) @ T_base_cam
+        m = marker_observation(1, inv(T_world_cam) @ T_world_marker, T_base_cam, size)
+        cmd, out = marker_ibvs_command(m, s_star, Z_star, T_base_cam, "holonomic", depth, mode, 1.0)  # type: ignore[arg-type]
+        err = out.error_norm
+        x += (cmd.v * math.cos(th) - cmd.vy * math.sin(th)) * 0.05
+        y += (cmd.v * math.sin(th) + cmd.vy * math.cos(th)) * 0.05
+        th += cmd.w * 0.05
+    assert err < 1e-3
+    # the camera ends 0.5 m in front of the marker, on its normal
+    cam = (se3(None, [x, y, 0]) @ se3(None, [0.1 * math.cos(th), 0.1 * math.sin(th), 0]))[:2, 3]
+    goal = T_world_marker[:2, 3] + 0.5 * n[:2]
+    assert np.allclose(cam, goal, atol=0.01)

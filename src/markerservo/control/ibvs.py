@@ -253,3 +253,29 @@ def robot_law(
     g = ConstantGain(float(gain)) if isinstance(gain, int | float) else gain
     u = -g(e1 if gain_of == "velocity" else out.error) * e1
     return _to_command(u, dofs), out
+
+
+# --- marker corners as the four point features --------------------------------------------
+
+
+def desired_marker_features(size: float, T_cam_marker_desired: NDArray[Any]) -> tuple[Mat, Mat]:
+    """s* (4x2 normalised TL, TR, BR, BL) and Z* of a marker seen from the desired pose."""
+    return project_normalized(T_cam_marker_desired, marker_object_points(size))
+
+
+def marker_ibvs_command(
+    marker: Any,
+    s_star: NDArray[Any],
+    Z_star: NDArray[Any] | Sequence[float] | float,
+    T_base_cam: NDArray[Any],
+    dofs: RobotDofs,
+    depth: Literal["pose", "desired"] = "pose",
+    mode: InteractionMode = "current",
+    gain: Gain | float = 0.5,
+) -> tuple[Command, IbvsOutput]:
+    """IBVS on a ``MarkerObservation``'s corners (``corners_normalized``), depth from its pose
+    estimate (``depth="pose"``) or the desired depth Z* for every point (``"desired"``)."""
+    s = np.asarray(marker.corners_normalized, dtype=np.float64).reshape(4, 2)
+    zs = np.broadcast_to(np.asarray(Z_star, dtype=np.float64), (4,))
+    Z = corner_depths(marker.T_cam_marker, float(marker.size)) if depth == "pose" else zs
+    return robot_law(s, s_star, Z, T_base_cam, dofs, Z_star=zs, mode=mode, gain=gain)
