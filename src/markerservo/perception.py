@@ -38,6 +38,15 @@ def to_observation(
     )
 
 
+@dataclass(frozen=True, eq=False)
+class Percept:
+    """One frame's perception: the behaviour's Observation plus what the overlay draws."""
+
+    observation: Observation
+    detections: list[Detection]
+    poses: list[MarkerPose]
+
+
 @dataclass
 class Perception:
     """Detector + camera + marker sizes + camera mounting, as one callable."""
@@ -66,6 +75,22 @@ class Perception:
             out.append(p)
         return out
 
+    def perceive(
+        self,
+        image: NDArray[Any],
+        t: float,
+        odometry: Odometry | None = None,
+        color: ColorOrder = "bgr",
+    ) -> Percept:
+        """Detect, estimate poses and build the behaviour's Observation for one frame."""
+        detections = self.detector.detect(image, color)
+        poses = self.poses(detections)
+        markers = tuple(to_observation(p, self.camera, self.T_base_cam, t) for p in poses)
+        obs = Observation(
+            t=t, markers=markers, odometry=odometry, camera=self.camera, T_base_cam=self.T_base_cam
+        )
+        return Percept(obs, detections, poses)
+
     def observe(
         self,
         image: NDArray[Any],
@@ -73,11 +98,5 @@ class Perception:
         odometry: Odometry | None = None,
         color: ColorOrder = "bgr",
     ) -> tuple[Observation, list[Detection]]:
-        detections = self.detector.detect(image, color)
-        markers = tuple(
-            to_observation(p, self.camera, self.T_base_cam, t) for p in self.poses(detections)
-        )
-        obs = Observation(
-            t=t, markers=markers, odometry=odometry, camera=self.camera, T_base_cam=self.T_base_cam
-        )
-        return obs, detections
+        p = self.perceive(image, t, odometry, color)
+        return p.observation, p.detections
