@@ -202,3 +202,15 @@ def test_bad_params() -> None:
         0.05,
         0.1,
     )
+
+
+def test_nearest_box_is_chosen_once_and_kept() -> None:
+    b = make_behavior("pick-and-follow", box_id="none")
+    near, far = se3(None, [0.0, 0.0, 0.6]), se3(None, [0.1, 0.0, 1.2])
+    b.step(
+        observation(0.0, {55: far, 56: near, 74: se3(None, [0, 0, 0.3])}, T_BASE_CAM, Odometry())
+    )
+    assert b.telemetry()["target_id"] == 56  # nearest box; the Thymio is not a box
+    b.step(observation(0.1, {55: near, 56: far}, T_BASE_CAM, Odometry()))
+    assert b.telemetry()["target_id"] == 56  # locked
+    assert make_behavior("pick-and-follow", target_id=57).params.box == 57

@@ -95,3 +95,14 @@ def test_target_selection_by_id_or_nearest() -> None:
     assert select_target(obs, None, {55, 57}).id == 57  # type: ignore[union-attr]
     bad = observation(0.0, {56: np.full((4, 4), np.nan), 55: far})
     assert select_target(bad).id == 55  # type: ignore[union-attr]
+
+
+def test_lost_timeout_filters_a_missed_detection() -> None:
+    b = make_behavior("search-and-stop", lost_timeout=0.25)
+    b.step(observation(0.0, {7: AHEAD}))
+    cmd = b.step(observation(0.1))  # one missed frame
+    assert b.state == STOPPED and cmd.w == 0.0
+    b.step(observation(0.2, {7: AHEAD}))
+    b.step(observation(0.3))
+    cmd = b.step(observation(0.5))  # gone for 0.3 s
+    assert b.state == SEARCH and cmd.w == pytest.approx(0.5)

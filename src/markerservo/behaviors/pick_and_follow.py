@@ -53,7 +53,9 @@ THYMIO_ID = 74
 
 @dataclass(frozen=True)
 class PickAndFollowParams:
-    box_id: int = 55
+    box_id: int | None = 55  # None: the nearest of box_ids, chosen at first sight
+    box_ids: tuple[int, ...] = BOX_IDS
+    target_id: int | None = None  # alias of box_id for the common target-selection flag
     thymio_id: int = THYMIO_ID
     holonomic: bool = True  # RoboMaster EP (vx, vy, ω); False: differential-drive PBVS
     tool_offset: tuple[float, float, float] = (0.0, 0.07, 0.12)  # T_cam_tool translation (m)
@@ -116,12 +118,17 @@ class PickAndFollowParams:
                 raise MarkerServoError(f"pick-and-follow: {name} must be > 0 s")
         if self.release_timeout <= self.release_delay:
             raise MarkerServoError("pick-and-follow: release_timeout must exceed release_delay")
-        if self.box_id == self.thymio_id:
-            raise MarkerServoError("pick-and-follow: box_id and thymio_id must differ")
+        if self.box == self.thymio_id or (self.box is None and self.thymio_id in self.box_ids):
+            raise MarkerServoError("pick-and-follow: the box marker and thymio_id must differ")
         if len(self.tool_offset) != 3 or len(self.align_offset) != 3:
             raise MarkerServoError(
                 "pick-and-follow: tool_offset and align_offset are (x, y, z) in metres"
             )
+
+    @property
+    def box(self) -> int | None:
+        """The box marker to pick (target_id wins over box_id); None: nearest of box_ids."""
+        return self.target_id if self.target_id is not None else self.box_id
 
     @property
     def T_cam_tool(self) -> np.ndarray:
@@ -148,6 +155,7 @@ class PickAndFollow(Behavior[PickAndFollowParams]):
 
     def reset(self) -> None:
         super().reset()
+        self._box: int | None = self.params.box
         self._start_odom: Odometry | None = None
         self._last_seen_t = NAN
         self._last_bearing = NAN
@@ -180,7 +188,7 @@ class PickAndFollow(Behavior[PickAndFollowParams]):
         self._set_telemetry(err.distance, err.yaw, m.id, error_x_m=err.x, error_y_m=err.y)
         return cmd, err
 
-    def _lost(self, obs: Observation, marker_id: int) -> Command:
+    def _lost(self, obs: Observation, marker_id: float) -> Command:
         """Target not in this frame: hold briefly, then turn towards where it was last seen."""
         p = self.params
         self._set_telemetry(NAN, NAN, marker_id)
@@ -212,7 +220,7 @@ class PickAndFollow(Behavior[PickAndFollowParams]):
         }.get(self.state)
         if timeout is not None and self.time_in_state > timeout:
             detail = {
-                ALIGN: f"box marker {p.box_id} not aligned",
+                ALIGN: f"box marker {'of ' + str(p.box_ids) if self._box is None else self._box} not aligned",
                 APPROACH: f"did not drive {p.approach_distance:g} m by odometry",
                 BACK_OFF: f"did not back off {p.back_off_distance:g} m by odometry",
                 SEARCH: f"Thymio marker {p.thymio_id} not found",
@@ -239,15 +247,17 @@ class PickAndFollow(Behavior[PickAndFollowParams]):
         if not obs.image_seen:
             cmd = self._no_image(p.max_stale_time)
         else:
-            m = select_target(obs, p.box_id)
+            m = select_target(obs, self._box, p.box_ids)
+            if m is not None and self._box is None:
+                self._box = m.id  # nearest box: locked from now on
             if m is None:
-                cmd = self._lost(obs, p.box_id)
+                cmd = self._lost(obs, NAN if self._box is None else self._box)
             else:
                 cmd, err = self._servo(obs, m, p.align_offset)
                 if _speed(cmd) < p.align_speed_threshold and abs(cmd.w) < p.align_w_threshold:
                     self._enter(
                         APPROACH,
-                        f"aligned to box {p.box_id} (tool error {err.distance * 100:.1f} cm, "
+                        f"aligned to box {self._box} (tool error {err.distance * 100:.1f} cm, "
                         f"{math.degrees(err.yaw):.1f}°)",
                         obs,
                     )
@@ -263,7 +273,9 @@ class PickAndFollow(Behavior[PickAndFollowParams]):
         if done is None:
             return self._fail(f"{self.state} needs odometry and the observation has none")
         remaining = goal - done
-        self._set_telemetry(remaining, NAN, p.box_id, travelled_m=done)
+        self._set_telemetry(
+            remaining, NAN, NAN if self._box is None else self._box, travelled_m=done
+        )
         if remaining <= 0:
             if forward:
                 self._enter(GRASP, f"drove {done:.3f} m forward", obs)

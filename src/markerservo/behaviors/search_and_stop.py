@@ -22,10 +22,13 @@ class SearchAndStopParams:
     """``search_w``: yaw rate while searching (rad/s, + = left); the seed gives none, 0.5 rad/s
     turns a full circle in 12.6 s, slow enough for a 10 Hz camera to see a marker pass through
     a 60° field of view in ~20 frames. ``target_id``: only this marker stops the robot (None:
-    any marker). ``max_stale_time``: how long to repeat the last command without a frame."""
+    any marker). ``lost_timeout``: how long the marker must be gone before rotating again
+    (0: at once, as the seed says; a few frames filter missed detections).
+    ``max_stale_time``: how long to repeat the last command without a frame."""
 
     search_w: float = 0.5
     target_id: int | None = None
+    lost_timeout: float = 0.0
     max_stale_time: float = 0.5
 
     def __post_init__(self) -> None:
@@ -33,8 +36,10 @@ class SearchAndStopParams:
             raise MarkerServoError(
                 "search-and-stop: search_w must be a non-zero finite rate (rad/s)"
             )
-        if not self.max_stale_time >= 0:
-            raise MarkerServoError("search-and-stop: max_stale_time must be >= 0 s")
+        if not (self.max_stale_time >= 0 and self.lost_timeout >= 0):
+            raise MarkerServoError(
+                "search-and-stop: max_stale_time and lost_timeout must be >= 0 s"
+            )
 
 
 class SearchAndStop(Behavior[SearchAndStopParams]):
@@ -42,15 +47,22 @@ class SearchAndStop(Behavior[SearchAndStopParams]):
     params_type = SearchAndStopParams
     initial_state = SEARCH
 
+    def reset(self) -> None:
+        super().reset()
+        self._last_seen_t = NAN
+
     def _step(self, obs: Observation) -> Command:
         p = self.params
         if not obs.image_seen:  # no frame: nothing is known to have changed
             return self._no_image(p.max_stale_time)
         m = select_target(obs, p.target_id)
         if m is None:
-            self._go(SEARCH, "no marker in view")
             self._set_telemetry(NAN, NAN, NAN)
+            if self.state == STOPPED and obs.t - self._last_seen_t < p.lost_timeout:
+                return Command.stop()
+            self._go(SEARCH, "no marker in view")
             return Command(0.0, 0.0, p.search_w)
+        self._last_seen_t = obs.t
         self._go(STOPPED, f"marker {m.id} detected")
         self._set_telemetry(NAN, m.bearing, m.id, distance_m=m.distance)
         return Command.stop()
