@@ -1,0 +1,639 @@
+"""Image synthesis for the simulator: exact planar projection of flat-shaded polygons and
+textures (the approach of ViSP's ``vpImageSimulator``), then lens distortion.
+
+A plane with texture coordinates (u, v) maps to the ideal image by the homography
+H = K [r1 r2 t] A (seed 000 eq. (1) restricted to Z = 0 of the plane frame), which
+``cv2.warpPerspective`` evaluates exactly per pixel. Occlusion is the painter's
+algorithm (far to near) over convex solids whose back faces are culled. Polygons are
+clipped against the near plane and the view frustum before projection, so nothing
+behind the camera is drawn and nothing wraps around the image border.
+
+Lenses with distortion are rendered through an ideal pinhole image that is resampled
+by a cached ``cv2.remap`` whose map is the exact inverse of the camera model
+(``CameraModel.undistort_points``), so the distorted image and
+``CameraModel.project`` agree.
+
+Pixel convention: OpenCV's — integer coordinates are pixel centres, pixel (0, 0) covers
+[-0.5, 0.5]^2; the same holds for texture pixels.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cache
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from markerservo.camera import CameraModel
+from markerservo.errors import MarkerServoError
+from markerservo.markers import get_dictionary, marker_bits
+
+Mat = NDArray[np.float64]
+Image = NDArray[np.uint8]
+BGR = tuple[int, int, int]
+
+NEAR_M = 0.005  # near clipping plane (m)
+_SHIFT = 4  # fixed-point bits for sub-pixel polygon vertices
+_SCALE = float(1 << _SHIFT)
+MAX_RAY_ANGLE = math.radians(72.0)  # wide lenses: rays beyond this show the background
+
+
+# --- textures -----------------------------------------------------------------------
+@cache
+def marker_texture(
+    dictionary: str, marker_id: int, quiet_cells: float = 1.0, px_per_cell: int = 8
+) -> Image:
+    """BGR bitmap of a marker with its white quiet zone, ``px_per_cell`` pixels per bit.
+
+    The black square spans bits + 2 cells; the quiet zone adds ``quiet_cells`` (rounded to
+    whole texture pixels) on each side.
+    """
+    d = get_dictionary(dictionary)
+    cells = d.markerSize + 2
+    side = cells * px_per_cell
+    img = cv2.aruco.generateImageMarker(d, marker_id, side, borderBits=1)
+    q = round(quiet_cells * px_per_cell)
+    img = cv2.copyMakeBorder(img, q, q, q, q, cv2.BORDER_CONSTANT, value=255)
+    out = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+    out.setflags(write=False)
+    return np.asarray(out, dtype=np.uint8)
+
+
+@dataclass(frozen=True, eq=False)
+class MarkerDecal:
+    """A fiducial marker: ``size`` is the black square's edge (m), as in ``MarkerSizes``.
+
+    ``T_world_marker``: OpenCV's marker frame (origin at the centre, x right, y up, z out of
+    the printed face).
+    """
+
+    marker_id: int
+    dictionary: str
+    size: float
+    T_world_marker: Mat
+    quiet_cells: float = 1.0
+    backing: BGR | None = (225, 225, 225)  # colour of the back side; None: invisible
+
+    @property
+    def cells(self) -> int:
+        return marker_bits(self.dictionary) + 2
+
+    @property
+    def extent(self) -> float:
+        """Edge of the printed square including the quiet zone (m)."""
+        return self.size * (self.cells + 2 * self.quiet_cells) / self.cells
+
+    def texture_for(self, px_per_m: float) -> Image:
+        """The mip level whose texture pixels are no larger than the image pixels."""
+        cell_px = px_per_m * self.size / self.cells
+        ppc = 1
+        while ppc < cell_px and ppc < 64:
+            ppc *= 2
+        return marker_texture(self.dictionary, self.marker_id, self.quiet_cells, max(ppc, 2))
+
+
+@dataclass(frozen=True, eq=False)
+class TextureDecal:
+    """Any BGR texture on a plane (chessboard, poster): ``width_m`` x ``height_m``, centred."""
+
+    texture: Image
+    width_m: float
+    height_m: float
+    T_world_plane: Mat
+    backing: BGR | None = None
+
+    def texture_for(self, px_per_m: float) -> Image:
+        return self.texture
+
+    @property
+    def extent(self) -> float:
+        return max(self.width_m, self.height_m)
+
+
+Decal = MarkerDecal | TextureDecal
+
+
+def _decal_frame(d: Decal) -> tuple[Mat, float, float]:
+    if isinstance(d, MarkerDecal):
+        e = d.extent
+        return d.T_world_marker, e, e
+    return d.T_world_plane, d.width_m, d.height_m
+
+
+# --- geometry -----------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class Polygon:
+    """A flat-coloured planar convex polygon (Nx3 world points, counter-clockwise seen from
+    the side its ``normal`` points to). ``normal`` None: visible from both sides."""
+
+    points: Mat
+    color: BGR
+    normal: Mat | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Solid:
+    """A convex body: faces (back faces culled) and the decals stuck on them."""
+
+    name: str
+    faces: Sequence[Polygon]
+    decals: Sequence[Decal] = ()
+    center: Mat = field(default_factory=lambda: np.zeros(3))
+
+
+@dataclass(frozen=True, eq=False)
+class SceneGeometry:
+    """Everything visible at one instant, in the world frame.
+
+    ``background`` layers (floor, room walls, floor-lying decals) are drawn first, in the
+    order given; ``items`` are depth-sorted far to near.
+    """
+
+    background_color: BGR = (40, 40, 40)
+    background: Sequence[Polygon | Solid | Decal] = ()
+    items: Sequence[Solid | Decal] = ()
+
+
+def box_solid(
+    name: str,
+    center_xy: Sequence[float],
+    size: Sequence[float],
+    yaw: float = 0.0,
+    z0: float = 0.0,
+    color: BGR = (0, 0, 200),
+    decals: Sequence[Decal] = (),
+) -> Solid:
+    """An upright cuboid standing at height ``z0``, its footprint centred at ``center_xy``."""
+    sx, sy, sz = (float(s) / 2.0 for s in size)
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    ctr = np.array([float(center_xy[0]), float(center_xy[1]), z0 + sz])
+    local = np.array([[sx * i, sy * j, sz * k] for k in (-1, 1) for j in (-1, 1) for i in (-1, 1)])
+    v = local @ R.T + ctr  # index = (i>0) + 2 (j>0) + 4 (k>0)
+    faces_idx = {
+        (1, 0, 0): (1, 3, 7, 5),
+        (-1, 0, 0): (0, 4, 6, 2),
+        (0, 1, 0): (2, 6, 7, 3),
+        (0, -1, 0): (0, 1, 5, 4),
+        (0, 0, 1): (4, 5, 7, 6),
+        (0, 0, -1): (0, 2, 3, 1),
+    }
+    faces = []
+    for n_local, idx in faces_idx.items():
+        n = R @ np.asarray(n_local, dtype=np.float64)
+        faces.append(Polygon(v[list(idx)], shade(color, n), n))
+    return Solid(name, faces, tuple(decals), ctr)
+
+
+def prism_solid(
+    name: str,
+    center_xy: Sequence[float],
+    radius: float,
+    height: float,
+    color: BGR,
+    sides: int = 8,
+    z0: float = 0.0,
+    yaw: float = 0.0,
+    decals: Sequence[Decal] = (),
+) -> Solid:
+    """A regular prism approximating a cylinder (robot bodies)."""
+    angles = yaw + (np.arange(sides) + 0.5) * (2 * math.pi / sides)
+    ring = np.column_stack(
+        [center_xy[0] + radius * np.cos(angles), center_xy[1] + radius * np.sin(angles)]
+    )
+    lo = np.column_stack([ring, np.full(sides, z0)])
+    hi = np.column_stack([ring, np.full(sides, z0 + height)])
+    faces = [Polygon(hi.copy(), shade(color, np.array([0.0, 0, 1])), np.array([0.0, 0, 1]))]
+    for k in range(sides):
+        k2 = (k + 1) % sides
+        mid = 0.5 * (angles[k] + angles[k] + 2 * math.pi / sides)
+        n = np.array([math.cos(mid), math.sin(mid), 0.0])
+        faces.append(Polygon(np.array([lo[k], lo[k2], hi[k2], hi[k]]), shade(color, n), n))
+    ctr = np.array([center_xy[0], center_xy[1], z0 + height / 2])
+    return Solid(name, faces, tuple(decals), ctr)
+
+
+_LIGHT = np.array([0.35, 0.25, 0.9]) / np.linalg.norm([0.35, 0.25, 0.9])
+
+
+def shade(color: BGR, normal: Mat) -> BGR:
+    """Lambert shading under one fixed light plus ambient, so faces of a box differ."""
+    k = 0.6 + 0.4 * max(0.0, float(np.dot(normal, _LIGHT)))
+    return (round(color[0] * k), round(color[1] * k), round(color[2] * k))
+
+
+# --- view (per camera, cached) -------------------------------------------------------
+@dataclass(eq=False)
+class _View:
+    """Ideal pinhole the polygons are drawn into, and the remap to the real lens."""
+
+    K: Mat
+    width: int
+    height: int
+    planes: Mat  # 5x3 clipping planes n.p >= c (rows: n; see _clip)
+    offsets: Mat
+    maps: tuple[Any, Any] | None  # None: no distortion, the pinhole image is the output
+    valid: Image | None  # output pixels whose ray is inside MAX_RAY_ANGLE
+
+
+_VIEWS: weakref.WeakKeyDictionary[CameraModel, _View] = weakref.WeakKeyDictionary()
+
+
+def _has_distortion(camera: CameraModel) -> bool:
+    return camera.model == "fisheye" or bool(np.any(camera.dist != 0))
+
+
+def _frustum(K: Mat, width: int, height: int, margin: float = 2.0) -> tuple[Mat, Mat]:
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    u0, u1, v0, v1 = -margin, width - 1 + margin, -margin, height - 1 + margin
+    planes = np.array(
+        [
+            [0.0, 0.0, 1.0],  # z >= near
+            [fx, K[0, 1], cx - u0],  # u >= u0
+            [-fx, -K[0, 1], u1 - cx],  # u <= u1
+            [0.0, fy, cy - v0],  # v >= v0
+            [0.0, -fy, v1 - cy],  # v <= v1
+        ]
+    )
+    offsets = np.array([NEAR_M, 0.0, 0.0, 0.0, 0.0])
+    return planes, offsets
+
+
+def _view(camera: CameraModel) -> _View:
+    view = _VIEWS.get(camera)
+    if view is not None:
+        return view
+    if camera.width is None or camera.height is None:
+        raise MarkerServoError(
+            "a simulated camera needs an image size; give width and height in its intrinsics"
+        )
+    w, h = camera.width, camera.height
+    if not _has_distortion(camera):
+        planes, offsets = _frustum(camera.K, w, h)
+        view = _View(camera.K.copy(), w, h, planes, offsets, None, None)
+    else:
+        view = _distorted_view(camera, w, h)
+    _VIEWS[camera] = view
+    return view
+
+
+def _inverse_distortion(camera: CameraModel, pix: Mat) -> tuple[Mat, Mat]:
+    """Normalised rays of distorted pixels, polished with Gauss-Newton on the forward
+    model so that ``distort_normalized`` reproduces the pixels; returns (xy, residual px)."""
+    xy = camera.undistort_points(pix)
+    xy = np.where(np.isfinite(xy), xy, 0.0)
+    eps = 1e-6
+    for _ in range(4):
+        err = camera.distort_normalized(xy) - pix
+        jx = (camera.distort_normalized(xy + np.array([eps, 0.0])) - pix - err) / eps
+        jy = (camera.distort_normalized(xy + np.array([0.0, eps])) - pix - err) / eps
+        det = jx[:, 0] * jy[:, 1] - jy[:, 0] * jx[:, 1]
+        det = np.where(np.abs(det) < 1e-12, 1e-12, det)
+        dx = (jy[:, 1] * err[:, 0] - jy[:, 0] * err[:, 1]) / det
+        dy = (-jx[:, 1] * err[:, 0] + jx[:, 0] * err[:, 1]) / det
+        xy = xy - np.column_stack([dx, dy])
+    resid = np.linalg.norm(camera.distort_normalized(xy) - pix, axis=1)
+    return xy, resid
+
+
+_GRID = 4  # the inverse lens map is smooth: solve it every 4 px, interpolate bicubically
+
+
+def _distorted_view(camera: CameraModel, w: int, h: int) -> _View:
+    gw, gh = (w - 1) // _GRID + 3, (h - 1) // _GRID + 3
+    gu, gv = np.meshgrid(np.arange(gw) * float(_GRID), np.arange(gh) * float(_GRID))
+    xy, resid = _inverse_distortion(camera, np.column_stack([gu.ravel(), gv.ravel()]))
+    lim = math.tan(MAX_RAY_ANGLE)
+    ok = np.isfinite(xy).all(axis=1) & (np.hypot(xy[:, 0], xy[:, 1]) < lim) & (resid < 0.01)
+    if not np.any(ok):
+        raise MarkerServoError("camera model maps no pixel to a ray in front of the camera")
+    x0, y0 = xy[ok].min(axis=0)
+    x1, y1 = xy[ok].max(axis=0)
+    # Intermediate focal length: the real one at the centre, reduced so that the pinhole
+    # image stays at most three times the output size (wide lenses).
+    f = max(camera.fx, camera.fy)
+    f = min(f, 3.0 * w / max(x1 - x0, 1e-9), 3.0 * h / max(y1 - y0, 1e-9))
+    pw, ph = math.ceil(f * (x1 - x0)) + 3, math.ceil(f * (y1 - y0)) + 3
+    K = np.array([[f, 0.0, 1.0 - f * x0], [0.0, f, 1.0 - f * y0], [0.0, 0.0, 1.0]])
+    uu, vv = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    su, sv = uu / _GRID, vv / _GRID
+
+    def up(a: Mat, interp: int) -> NDArray[np.float32]:
+        grid = np.ascontiguousarray(a.reshape(gh, gw).astype(np.float32))
+        return np.asarray(cv2.remap(grid, su, sv, interp), dtype=np.float32)
+
+    gx = np.where(ok, xy[:, 0], 0.0)
+    gy = np.where(ok, xy[:, 1], 0.0)
+    valid = up(ok.astype(np.float64), cv2.INTER_LINEAR) > 0.999
+    mx = np.where(valid, f * up(gx, cv2.INTER_CUBIC) + K[0, 2], -10.0).astype(np.float32)
+    my = np.where(valid, f * up(gy, cv2.INTER_CUBIC) + K[1, 2], -10.0).astype(np.float32)
+    m1, m2 = cv2.convertMaps(mx, my, cv2.CV_16SC2)
+    planes, offsets = _frustum(K, pw, ph)
+    return _View(K, pw, ph, planes, offsets, (m1, m2), valid.astype(np.uint8))
+
+
+# --- drawing ------------------------------------------------------------------------
+def _clip(poly: Mat, planes: Mat, offsets: Mat) -> Mat:
+    """Sutherland-Hodgman clipping of a convex polygon (Nx3, camera frame) by n.p >= c."""
+    for n, c in zip(planes, offsets, strict=True):
+        d = poly @ n - c
+        if np.all(d >= 0):
+            continue
+        if np.all(d < 0):
+            return poly[:0]
+        out = []
+        m = len(poly)
+        for i in range(m):
+            j = (i + 1) % m
+            if d[i] >= 0:
+                out.append(poly[i])
+            if (d[i] >= 0) != (d[j] >= 0):
+                s = d[i] / (d[i] - d[j])
+                out.append(poly[i] + s * (poly[j] - poly[i]))
+        poly = np.asarray(out)
+        if len(poly) < 3:
+            return poly[:0]
+    return poly
+
+
+def _project(K: Mat, pts: Mat) -> Mat:
+    p = pts @ K.T
+    return p[:, :2] / p[:, 2:3]
+
+
+def _fill(img: Image, view: _View, poly_cam: Mat, color: BGR) -> None:
+    poly = _clip(poly_cam, view.planes, view.offsets)
+    if len(poly) < 3:
+        return
+    px = np.round(_project(view.K, poly) * _SCALE).astype(np.int32)
+    cv2.fillConvexPoly(img, px, color, cv2.LINE_8, _SHIFT)
+
+
+def _draw_decal(img: Image, view: _View, T_cam_world: Mat, decal: Decal) -> None:
+    T_world_plane, wm, hm = _decal_frame(decal)
+    T = T_cam_world @ T_world_plane
+    R, t = T[:3, :3], T[:3, 3]
+    hw, hh_ = wm / 2.0, hm / 2.0
+    corners_local = np.array([[-hw, hh_, 0.0], [hw, hh_, 0.0], [hw, -hh_, 0.0], [-hw, -hh_, 0.0]])
+    corners = corners_local @ R.T + t
+    facing = float(np.dot(R[:, 2], t)) < 0.0  # face normal points towards the camera
+    if not facing:
+        if decal.backing is not None:
+            _fill(img, view, corners[::-1].copy(), decal.backing)
+        return
+    poly = _clip(corners, view.planes, view.offsets)
+    if len(poly) < 3:
+        return
+    px = _project(view.K, poly)
+    x0 = max(math.floor(px[:, 0].min()), 0)
+    y0 = max(math.floor(px[:, 1].min()), 0)
+    x1 = min(math.ceil(px[:, 0].max()) + 1, view.width)
+    y1 = min(math.ceil(px[:, 1].max()) + 1, view.height)
+    if x1 <= x0 or y1 <= y0:
+        return
+    depth = float(np.linalg.norm(t))
+    tex = decal.texture_for(view.K[0, 0] / max(depth, 1e-6))
+    th, tw = tex.shape[:2]
+    # Texture pixel (u, v) -> plane point; pixel centres at integers, edges at -0.5.
+    sx, sy = wm / tw, hm / th
+    A = np.array([[sx, 0.0, sx / 2 - hw], [0.0, -sy, hh_ - sy / 2], [0.0, 0.0, 1.0]])
+    H = view.K @ np.column_stack([R[:, 0], R[:, 1], t]) @ A
+    M = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]]) @ H
+    roi = img[y0:y1, x0:x1]
+    if np.all(corners[:, 2] > NEAR_M):
+        cv2.warpPerspective(
+            tex, M, (x1 - x0, y1 - y0), dst=roi, flags=cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_TRANSPARENT,
+        )  # fmt: skip
+        return
+    # Part of the plane is behind the camera: the homography maps those pixels too (with
+    # w < 0), so restrict the warp to the clipped polygon.
+    tmp = roi.copy()
+    cv2.warpPerspective(
+        tex, M, (x1 - x0, y1 - y0), dst=tmp, flags=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_TRANSPARENT,
+    )  # fmt: skip
+    mask = np.zeros(roi.shape[:2], np.uint8)
+    pts = np.round((px - [x0, y0]) * _SCALE).astype(np.int32)
+    cv2.fillConvexPoly(mask, pts, 255, cv2.LINE_8, _SHIFT)
+    cv2.copyTo(tmp, mask, roi)
+
+
+def _draw_item(img: Image, view: _View, T_cam_world: Mat, item: Polygon | Solid | Decal) -> None:
+    R, t = T_cam_world[:3, :3], T_cam_world[:3, 3]
+    if isinstance(item, Polygon):
+        pc = item.points @ R.T + t
+        if item.normal is not None and float(np.dot(R @ item.normal, pc[0])) >= 0:
+            return
+        _fill(img, view, pc, item.color)
+    elif isinstance(item, Solid):
+        cam_w = -R.T @ t  # camera centre in the world
+        for face in item.faces:
+            if face.normal is not None and float(np.dot(face.normal, cam_w - face.points[0])) <= 0:
+                continue
+            _fill(img, view, face.points @ R.T + t, face.color)
+        for d in item.decals:
+            _draw_decal(img, view, T_cam_world, d)
+    else:
+        _draw_decal(img, view, T_cam_world, item)
+
+
+def _item_center(item: Solid | Decal) -> Mat:
+    if isinstance(item, Solid):
+        return item.center
+    return _decal_frame(item)[0][:3, 3]
+
+
+_BACKGROUNDS: dict[tuple[int, int, BGR], Image] = {}
+
+
+def _blank(w: int, h: int, color: BGR) -> Image:
+    key = (w, h, color)
+    bg = _BACKGROUNDS.get(key)
+    if bg is None:
+        bg = np.empty((h, w, 3), np.uint8)
+        bg[:, :] = color
+        _BACKGROUNDS[key] = bg
+    return bg.copy()
+
+
+def render_clean(camera: CameraModel, T_world_cam: Mat, geometry: SceneGeometry) -> Image:
+    """The noise-free image the camera sees (BGR uint8, distortion applied)."""
+    view = _view(camera)
+    T_cam_world = _inv(T_world_cam)
+    img = _blank(view.width, view.height, geometry.background_color)
+    for layer in geometry.background:
+        _draw_item(img, view, T_cam_world, layer)
+    if geometry.items:
+        cam = T_world_cam[:3, 3]
+        order = sorted(geometry.items, key=lambda it: -float(np.sum((_item_center(it) - cam) ** 2)))
+        for item in order:
+            _draw_item(img, view, T_cam_world, item)
+    if view.maps is None:
+        return img
+    assert camera.width is not None and camera.height is not None
+    out = cv2.remap(
+        img, view.maps[0], view.maps[1], cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT, borderValue=geometry.background_color,
+    )  # fmt: skip
+    return np.asarray(out, dtype=np.uint8)
+
+
+def _inv(T: Mat) -> Mat:
+    R, t = T[:3, :3], T[:3, 3]
+    out = np.eye(4)
+    out[:3, :3] = R.T
+    out[:3, 3] = -R.T @ t
+    return out
+
+
+# --- image effects --------------------------------------------------------------------
+@dataclass(frozen=True)
+class Effects:
+    """Image effects, each off by default; all randomness comes from the caller's rng.
+
+    Lighting: out = 255 ((contrast (in - 127.5) + 127.5 + brightness) / 255) ^ gamma.
+    ``exposure`` > 0 turns on motion blur (the world averages ``blur_samples`` renders
+    over the exposure); ``jpeg_quality`` re-encodes the frame (compression artefacts).
+    """
+
+    noise_sigma: float = 0.0
+    brightness: float = 0.0
+    contrast: float = 1.0
+    gamma: float = 1.0
+    exposure: float = 0.0
+    blur_samples: int = 4
+    jpeg_quality: int | None = None
+
+    def __post_init__(self) -> None:
+        checks = (
+            ("noise_sigma", self.noise_sigma >= 0),
+            ("contrast", self.contrast > 0),
+            ("gamma", self.gamma > 0),
+            ("exposure", self.exposure >= 0),
+            ("blur_samples", self.blur_samples >= 1),
+            ("jpeg_quality", self.jpeg_quality is None or 1 <= self.jpeg_quality <= 100),
+        )
+        for name, ok in checks:
+            if not ok:
+                raise MarkerServoError(
+                    f"effects.{name} has an invalid value ({getattr(self, name)})"
+                )
+
+    @property
+    def lighting(self) -> bool:
+        return self.brightness != 0 or self.contrast != 1 or self.gamma != 1
+
+
+@cache
+def _lut(brightness: float, contrast: float, gamma: float) -> Image:
+    x = np.arange(256, dtype=np.float64)
+    y = np.clip(contrast * (x - 127.5) + 127.5 + brightness, 0, 255) / 255.0
+    return np.asarray(np.round(255.0 * y**gamma), dtype=np.uint8)
+
+
+_NOISE_PAD = 32
+_NOISE_BANK = 4
+
+
+@cache
+def _noise_bank(h: int, w: int, sigma: float, seed: int) -> tuple[Image, Image]:
+    """Gaussian noise frames (a fixed seed: each frame picks two of them at offsets drawn
+    from the caller's rng), split into positive and negative parts for saturating
+    uint8 add/subtract (much faster than int16 arithmetic on every frame)."""
+    rng = np.random.default_rng(seed)
+    n = rng.normal(0.0, sigma, (_NOISE_BANK, h + _NOISE_PAD, w + _NOISE_PAD, 3))
+    n = np.clip(np.round(n), -255, 255)
+    pos = np.asarray(np.maximum(n, 0), dtype=np.uint8)
+    neg = np.asarray(np.maximum(-n, 0), dtype=np.uint8)
+    return pos, neg
+
+
+def apply_effects(img: Image, effects: Effects | None, rng: np.random.Generator | None) -> Image:
+    """Lighting, sensor noise and compression, in that order. Deterministic given ``rng``."""
+    if effects is None:
+        return img
+    if effects.lighting:
+        img = np.asarray(
+            cv2.LUT(img, _lut(effects.brightness, effects.contrast, effects.gamma)), dtype=np.uint8
+        )
+    if effects.noise_sigma > 0:
+        if rng is None:
+            raise MarkerServoError("sensor noise needs a random generator (pass rng=...)")
+        h, w = img.shape[:2]
+        pos, neg = _noise_bank(h, w, float(effects.noise_sigma), 0)
+        k1, k2, dx1, dy1, dx2, dy2 = (int(v) for v in rng.integers(0, _NOISE_PAD, 6))
+        k1 %= _NOISE_BANK
+        k2 = (k2 + 1 + k1) % _NOISE_BANK
+        img = np.ascontiguousarray(img)
+        cv2.add(img, pos[k1, dy1 : dy1 + h, dx1 : dx1 + w], dst=img)
+        cv2.subtract(img, neg[k2, dy2 : dy2 + h, dx2 : dx2 + w], dst=img)
+    if effects.jpeg_quality is not None:
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(effects.jpeg_quality)])
+        if ok:
+            img = np.asarray(cv2.imdecode(buf, cv2.IMREAD_COLOR), dtype=np.uint8)
+    return img
+
+
+def render_view(
+    camera: CameraModel,
+    T_world_cam: Mat,
+    geometry: SceneGeometry,
+    effects: Effects | None = None,
+    rng: np.random.Generator | None = None,
+) -> Image:
+    """Render what ``camera`` at ``T_world_cam`` sees, with image effects (no motion blur:
+    that needs the scene at several instants, see ``World``)."""
+    return apply_effects(render_clean(camera, T_world_cam, geometry), effects, rng)
+
+
+def render_planar(
+    camera: CameraModel,
+    T_cam_plane: Mat,
+    texture: Image,
+    size_m: float | tuple[float, float],
+    background: BGR = (128, 128, 128),
+) -> Image:
+    """Render one texture (chessboard, marker sheet) on a plane at ``T_cam_plane``.
+
+    The plane frame is centred on the texture, x right, y up, z out of the face (the
+    camera must see the face). ``size_m``: width, or (width, height) in metres.
+    """
+    tex = texture if texture.ndim == 3 else cv2.cvtColor(texture, cv2.COLOR_GRAY2BGR)
+    if isinstance(size_m, tuple):
+        wm, hm = size_m
+    else:
+        wm = float(size_m)
+        hm = wm * tex.shape[0] / tex.shape[1]
+    decal = TextureDecal(np.asarray(tex, dtype=np.uint8), wm, hm, np.asarray(T_cam_plane))
+    geom = SceneGeometry(background_color=background, items=(decal,))
+    return render_clean(camera, np.eye(4), geom)
+
+
+def render_marker(
+    camera: CameraModel,
+    T_cam_marker: Mat,
+    marker_id: int,
+    size: float,
+    dictionary: str = "DICT_5X5_250",
+    background: BGR = (128, 128, 128),
+    quiet_cells: float = 1.0,
+) -> Image:
+    """One marker (black square edge ``size`` m) at ``T_cam_marker`` (tests, benchmarks)."""
+    decal = MarkerDecal(marker_id, dictionary, size, np.asarray(T_cam_marker), quiet_cells)
+    geom = SceneGeometry(background_color=background, items=(decal,))
+    return render_clean(camera, np.eye(4), geom)
+
+
+def marker_corners(camera: CameraModel, T_cam_marker: Mat, size: float) -> Mat:
+    """True corners (TL, TR, BR, BL; distortion applied) of a marker, NaN if behind."""
+    h = size / 2.0
+    obj = np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
+    pc = obj @ T_cam_marker[:3, :3].T + T_cam_marker[:3, 3]
+    return camera.project(pc)

@@ -1,0 +1,761 @@
+"""Scenes: dataclasses you can build in code, and their YAML form with validation.
+
+Every error names the file and the field (``chase.yaml: markers[0].id: ...``). At the user's
+edge angles are in degrees (``*_deg``) and colours are RGB; inside, radians and BGR.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+from numpy.typing import NDArray
+
+from markerservo.camera import CameraModel
+from markerservo.errors import MarkerServoError
+from markerservo.markers import canonical_dictionary_name, dictionary_size
+from markerservo.pose import forward_camera, rot_x, rot_y, rot_z, se3
+from markerservo.sim.render import Effects
+from markerservo.sim.robots import ROBOT_MODELS
+
+Mat = NDArray[np.float64]
+BGR = tuple[int, int, int]
+PathMode = Literal["loop", "pingpong", "once"]
+
+SCENES_DIR = Path(__file__).resolve().parent / "scenes"
+
+COLORS: dict[str, BGR] = {  # names people write -> BGR
+    "white": (255, 255, 255),
+    "black": (0, 0, 0),
+    "gray": (128, 128, 128),
+    "grey": (128, 128, 128),
+    "lightgray": (200, 200, 200),
+    "darkgray": (70, 70, 70),
+    "red": (30, 30, 210),
+    "green": (40, 170, 40),
+    "blue": (200, 80, 30),
+    "yellow": (40, 210, 230),
+    "orange": (30, 130, 240),
+    "brown": (40, 80, 130),
+    "wood": (100, 150, 190),
+    "beige": (190, 215, 230),
+}
+
+
+# --- the scene, as code -------------------------------------------------------------
+@dataclass
+class MarkerMotion:
+    """Move along a polyline (Nx3 world points, or relative to the mount) at ``speed`` m/s."""
+
+    path: Mat
+    speed: float
+    mode: PathMode = "pingpong"
+
+
+@dataclass
+class MarkerSpec:
+    """A marker. ``pose`` is T_world_marker, or T_mount_marker when ``mount`` names a robot
+    or an object (the marker then moves with it). ``size``: black square edge (m)."""
+
+    id: int
+    size: float
+    pose: Mat
+    dictionary: str = "DICT_5X5_250"
+    mount: str | None = None
+    motion: MarkerMotion | None = None
+    quiet_cells: float = 1.0
+
+
+@dataclass
+class BoxSpec:
+    """An upright cuboid: footprint centre (x, y), size (sx, sy, sz), bottom at ``z0``."""
+
+    name: str
+    center: tuple[float, float]
+    size: tuple[float, float, float]
+    yaw: float = 0.0
+    z0: float = 0.0
+    color: BGR = (30, 30, 210)
+    collidable: bool = True
+
+
+@dataclass
+class WallSpec:
+    name: str
+    start: tuple[float, float]
+    end: tuple[float, float]
+    height: float = 0.5
+    thickness: float = 0.05
+    color: BGR = (200, 205, 210)
+    boundary: bool = False  # a room wall: drawn behind everything inside the room
+
+
+@dataclass
+class FloorSpec:
+    """Floor plane z = 0 over ``extent`` (x0, y0, x1, y1); flat colour or a texture image
+    (BGR) repeated every ``texture_size`` metres... drawn once over the whole extent."""
+
+    color: BGR = (150, 160, 165)
+    extent: tuple[float, float, float, float] = (-5.0, -5.0, 5.0, 5.0)
+    texture: NDArray[np.uint8] | None = None
+
+
+@dataclass
+class RobotSpec:
+    """A robot of a known ``type`` at (x, y, theta). ``path``: scripted waypoints (Nx2)."""
+
+    name: str
+    type: str
+    x: float = 0.0
+    y: float = 0.0
+    theta: float = 0.0
+    path: Mat | None = None
+    path_speed: float = 0.1
+    path_mode: PathMode = "loop"
+    slip_noise: float = 0.0  # relative std of executed vs commanded wheel speed
+    odom_noise: float = 0.0  # relative std of odometry vs executed speed (drift)
+    limits: dict[str, float] = field(default_factory=dict)
+    color: BGR | None = None
+
+
+@dataclass
+class CameraSpec:
+    """An onboard camera (``robot`` set, ``pose`` = T_base_cam) or a fixed one (``robot``
+    None, ``pose`` = T_world_cam). Optical frame: z forward, x right, y down."""
+
+    name: str
+    model: CameraModel
+    pose: Mat
+    robot: str | None = None
+    fps: float = 30.0
+    latency: float = 0.0
+    effects: Effects = field(default_factory=Effects)
+
+
+@dataclass
+class Scene:
+    """A whole world. Build it in code or load it with ``load_scene``."""
+
+    name: str = "scene"
+    floor: FloorSpec = field(default_factory=FloorSpec)
+    walls: list[WallSpec] = field(default_factory=list)
+    markers: list[MarkerSpec] = field(default_factory=list)
+    obstacles: list[BoxSpec] = field(default_factory=list)
+    objects: list[BoxSpec] = field(default_factory=list)  # graspable
+    robots: list[RobotSpec] = field(default_factory=list)
+    cameras: list[CameraSpec] = field(default_factory=list)
+    controlled: str | None = None
+    primary_camera: str | None = None
+    physics_hz: float = 100.0
+    background_color: BGR = (90, 90, 90)
+    source: str = "<code>"
+
+    def check(self) -> None:
+        """Cross-field checks for scenes built in code (the YAML path checks as it reads)."""
+        where = self.source
+        names: set[str] = set()
+        for kind, items in (
+            ("walls", self.walls),
+            ("obstacles", self.obstacles),
+            ("objects", self.objects),
+            ("robots", self.robots),
+        ):
+            for it in items:
+                if it.name in names:
+                    raise MarkerServoError(f"{where}: {kind}.{it.name}: the name is used twice")
+                names.add(it.name)
+        robots = {r.name for r in self.robots}
+        for r in self.robots:
+            if r.type not in ROBOT_MODELS:
+                raise MarkerServoError(
+                    f"{where}: robots.{r.name}.type: unknown robot type {r.type!r}; "
+                    f"valid types: {', '.join(sorted(ROBOT_MODELS))}"
+                )
+        seen: set[int] = set()
+        mounts = robots | {o.name for o in self.objects}
+        for i, m in enumerate(self.markers):
+            f = f"{where}: markers[{i}]"
+            try:
+                m.dictionary = canonical_dictionary_name(m.dictionary)
+            except MarkerServoError as exc:
+                raise MarkerServoError(f"{f}.dictionary: {exc}") from None
+            n = dictionary_size(m.dictionary)
+            if not 0 <= m.id < n:
+                raise MarkerServoError(
+                    f"{f}.id: marker id {m.id} is not in {m.dictionary} (ids 0..{n - 1})"
+                )
+            if m.id in seen:
+                raise MarkerServoError(f"{f}.id: marker id {m.id} is used twice in the scene")
+            seen.add(m.id)
+            if not (math.isfinite(m.size) and m.size > 0):
+                raise MarkerServoError(
+                    f"{f}.size: must be a positive length in metres, got {m.size}"
+                )
+            if m.mount is not None and m.mount not in mounts:
+                raise MarkerServoError(
+                    f"{f}.mount: no robot or object named {m.mount!r} (have {sorted(mounts)})"
+                )
+        cams = set()
+        for c in self.cameras:
+            if c.name in cams:
+                raise MarkerServoError(f"{where}: cameras.{c.name}: the name is used twice")
+            cams.add(c.name)
+            if c.robot is not None and c.robot not in robots:
+                raise MarkerServoError(
+                    f"{where}: cameras.{c.name}.robot: no robot named {c.robot!r}"
+                )
+            if c.model.width is None or c.model.height is None:
+                raise MarkerServoError(
+                    f"{where}: cameras.{c.name}.intrinsics: width and height are required"
+                )
+            if not (c.fps > 0 and c.latency >= 0):
+                raise MarkerServoError(
+                    f"{where}: cameras.{c.name}: fps must be > 0 and latency >= 0"
+                )
+        if self.controlled is not None and self.controlled not in robots:
+            raise MarkerServoError(f"{where}: controlled: no robot named {self.controlled!r}")
+        if self.primary_camera is not None and self.primary_camera not in cams:
+            raise MarkerServoError(
+                f"{where}: primary_camera: no camera named {self.primary_camera!r}"
+            )
+        if not self.physics_hz > 0:
+            raise MarkerServoError(f"{where}: physics_hz: must be positive")
+
+
+# --- YAML ---------------------------------------------------------------------------
+def list_scenes() -> list[str]:
+    """Names of the built-in scenes."""
+    return sorted(p.stem for p in SCENES_DIR.glob("*.yaml"))
+
+
+def resolve_scene(name_or_path: str | Path) -> Path:
+    p = Path(name_or_path)
+    if p.suffix.lower() in (".yaml", ".yml") or p.exists():
+        if not p.is_file():
+            raise MarkerServoError(f"scene file {p} does not exist")
+        return p
+    builtin = SCENES_DIR / f"{name_or_path}.yaml"
+    if builtin.is_file():
+        return builtin
+    raise MarkerServoError(
+        f"unknown scene {str(name_or_path)!r}; built-in scenes: {', '.join(list_scenes())}, "
+        "or give the path of a .yaml file"
+    )
+
+
+def read_scene_dict(path: Path) -> dict[str, Any]:
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise MarkerServoError(
+            f"{path.name}: not a valid YAML file ({exc.__class__.__name__})"
+        ) from None
+    if not isinstance(data, dict):
+        raise MarkerServoError(
+            f"{path.name}: a scene file must be a YAML mapping (keys like robots:, markers:), "
+            f"got {type(data).__name__}"
+        )
+    return data
+
+
+def deep_merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), dict):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def load_scene(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scene:
+    """Read a built-in scene by name or a YAML file; ``overrides`` are deep-merged first."""
+    path = resolve_scene(name_or_path)
+    data = read_scene_dict(path)
+    if overrides:
+        data = deep_merge(data, overrides)
+    return validate(data, source=path.name, base_dir=path.parent)
+
+
+_TOP_KEYS = {
+    "name", "description", "physics_hz", "background", "floor", "room", "walls", "markers",
+    "obstacles", "objects", "robots", "cameras", "controlled", "primary_camera",
+}  # fmt: skip
+
+
+class _Ctx:
+    def __init__(self, source: str, base_dir: Path | None) -> None:
+        self.source = source
+        self.base_dir = base_dir
+
+    def err(self, where: str, msg: str) -> MarkerServoError:
+        return MarkerServoError(f"{self.source}: {where}: {msg}")
+
+    def mapping(self, v: Any, where: str) -> dict[str, Any]:
+        if v is None:
+            return {}
+        if not isinstance(v, dict):
+            raise self.err(where, f"expected a mapping, got {type(v).__name__}")
+        return v
+
+    def number(
+        self, d: Mapping[str, Any], key: str, where: str, default: float | None = None,
+        positive: bool = False, nonneg: bool = False,
+    ) -> float:  # fmt: skip
+        if key not in d or d[key] is None:
+            if default is None:
+                raise self.err(f"{where}.{key}", "is required")
+            return default
+        v = d[key]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise self.err(f"{where}.{key}", f"must be a number, got {v!r}")
+        if positive and v <= 0:
+            raise self.err(f"{where}.{key}", f"must be positive, got {v}")
+        if nonneg and v < 0:
+            raise self.err(f"{where}.{key}", f"must not be negative, got {v}")
+        return float(v)
+
+    def vector(self, v: Any, n: int | tuple[int, ...], where: str) -> list[float]:
+        ns = (n,) if isinstance(n, int) else n
+        if not isinstance(v, list | tuple) or len(v) not in ns:
+            raise self.err(
+                where, f"expected a list of {' or '.join(map(str, ns))} numbers, got {v!r}"
+            )
+        out = []
+        for x in v:
+            if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+                raise self.err(where, f"expected numbers, got {x!r}")
+            out.append(float(x))
+        return out
+
+    def color(self, v: Any, where: str, default: BGR) -> BGR:
+        if v is None:
+            return default
+        if isinstance(v, str):
+            key = v.strip().lower().replace(" ", "").replace("_", "")
+            if key in COLORS:
+                return COLORS[key]
+            raise self.err(where, f"unknown colour {v!r}; use [r, g, b] or one of {sorted(COLORS)}")
+        rgb = self.vector(v, 3, where)
+        if any(not 0 <= c <= 255 for c in rgb):
+            raise self.err(where, f"colour components must be 0..255, got {v!r}")
+        return (round(rgb[2]), round(rgb[1]), round(rgb[0]))
+
+    def path(self, v: Any, where: str) -> Path:
+        if not isinstance(v, str):
+            raise self.err(where, f"expected a file path, got {v!r}")
+        p = Path(v).expanduser()
+        if not p.is_absolute() and self.base_dir is not None:
+            p = self.base_dir / p
+        if not p.is_file():
+            raise self.err(where, f"file {p} does not exist")
+        return p
+
+
+def _pose_from(ctx: _Ctx, d: Mapping[str, Any], where: str) -> Mat:
+    """One of ``pose: {xyz, rpy_deg}``, ``upright: {x, y, z, facing_deg}``,
+    ``flat: {x, y, z, heading_deg}`` (marker/plane frames: x right, y up, z out of face)."""
+    forms = [k for k in ("pose", "upright", "flat") if k in d]
+    if len(forms) != 1:
+        raise ctx.err(where, "give exactly one of pose:, upright: or flat:")
+    form = forms[0]
+    p = ctx.mapping(d[form], f"{where}.{form}")
+    w = f"{where}.{form}"
+    if form == "pose":
+        xyz = ctx.vector(p.get("xyz"), 3, f"{w}.xyz")
+        rpy = ctx.vector(p.get("rpy_deg", [0, 0, 0]), 3, f"{w}.rpy_deg")
+        r, pi, y = (math.radians(a) for a in rpy)
+        return se3(rot_z(y) @ rot_y(pi) @ rot_x(r), xyz)
+    x = ctx.number(p, "x", w, 0.0)
+    y = ctx.number(p, "y", w, 0.0)
+    z = ctx.number(p, "z", w, 0.0)
+    if form == "upright":
+        return upright_pose(x, y, z, math.radians(ctx.number(p, "facing_deg", w, 0.0)))
+    return flat_pose(x, y, z, math.radians(ctx.number(p, "heading_deg", w, 0.0)))
+
+
+def upright_pose(x: float, y: float, z: float, facing: float) -> Mat:
+    """A vertical plane at (x, y, z) whose face looks towards heading ``facing`` (y up)."""
+    zc = np.array([math.cos(facing), math.sin(facing), 0.0])
+    yc = np.array([0.0, 0.0, 1.0])
+    return se3(np.column_stack([np.cross(yc, zc), yc, zc]), [x, y, z])
+
+
+def flat_pose(x: float, y: float, z: float, heading: float) -> Mat:
+    """A horizontal plane facing up; its x axis points along ``heading`` (so
+    ``pose.yaw_of(T) == heading``)."""
+    xc = np.array([math.cos(heading), math.sin(heading), 0.0])
+    zc = np.array([0.0, 0.0, 1.0])
+    return se3(np.column_stack([xc, np.cross(zc, xc), zc]), [x, y, z])
+
+
+def _path_mode(ctx: _Ctx, v: Any, where: str, default: PathMode) -> PathMode:
+    if v is None:
+        return default
+    if v not in ("loop", "pingpong", "once"):
+        raise ctx.err(where, f"must be loop, pingpong or once, got {v!r}")
+    mode: PathMode = v
+    return mode
+
+
+def _named(ctx: _Ctx, data: Any, key: str) -> list[tuple[str, dict[str, Any]]]:
+    d = ctx.mapping(data, key)
+    out = []
+    for name, spec in d.items():
+        out.append((str(name), ctx.mapping(spec, f"{key}.{name}")))
+    return out
+
+
+def _box(ctx: _Ctx, name: str, s: dict[str, Any], where: str, color: BGR) -> BoxSpec:
+    c = ctx.vector(s.get("center"), 2, f"{where}.center")
+    size = ctx.vector(s.get("size"), 3, f"{where}.size")
+    if any(v <= 0 for v in size):
+        raise ctx.err(f"{where}.size", f"box sizes must be positive, got {size}")
+    return BoxSpec(
+        name=name,
+        center=(c[0], c[1]),
+        size=(size[0], size[1], size[2]),
+        yaw=math.radians(ctx.number(s, "yaw_deg", where, 0.0)),
+        z0=ctx.number(s, "z", where, 0.0, nonneg=True),
+        color=ctx.color(s.get("color"), f"{where}.color", color),
+        collidable=bool(s.get("collidable", True)),
+    )
+
+
+_FACES = {
+    "+x": (0, 1.0), "-x": (0, -1.0), "+y": (1, 1.0), "-y": (1, -1.0), "top": (2, 1.0),
+}  # fmt: skip
+
+
+def face_pose(box: BoxSpec, face: str, offset: tuple[float, float] = (0.0, 0.0)) -> Mat:
+    """T_object_marker for a marker centred on a face of a box (object frame: footprint
+    centre at the bottom, x along the box's x). Side markers stand upright."""
+    axis, sign = _FACES[face]
+    half = [s / 2 for s in box.size]
+    du, dv = offset
+    lift = 0.0005  # just off the face
+    if axis == 2:
+        return flat_pose(du, dv, box.size[2] + lift, 0.0)
+    facing = (
+        (0.0 if sign > 0 else math.pi) if axis == 0 else (math.pi / 2 if sign > 0 else -math.pi / 2)
+    )
+    T = upright_pose(0.0, 0.0, half[2] + dv, facing)
+    n = T[:3, 2]
+    T[:3, 3] += n * (half[axis] + lift) + T[:3, 0] * du
+    return T
+
+
+def _camera_model(ctx: _Ctx, d: Any, where: str) -> CameraModel:
+    if d is None:
+        raise ctx.err(
+            where, "missing intrinsics: give hfov_deg + width + height, K + dist, or file"
+        )
+    s = ctx.mapping(d, where)
+    if "file" in s:
+        model = CameraModel.load(ctx.path(s["file"], f"{where}.file"))
+        if model.width is None or model.height is None:
+            if "width" in s and "height" in s:
+                model = model.with_size(int(s["width"]), int(s["height"]))
+            else:
+                raise ctx.err(where, "the calibration file has no image size; add width, height")
+        return model
+    if "width" not in s or "height" not in s:
+        raise ctx.err(where, "missing intrinsics: width and height are required")
+    w = int(ctx.number(s, "width", where, positive=True))
+    h = int(ctx.number(s, "height", where, positive=True))
+    try:
+        if "hfov_deg" in s:
+            m = CameraModel.from_fov(w, h, ctx.number(s, "hfov_deg", where, positive=True))
+            dist = s.get("dist")
+            if dist is not None or s.get("model", "plumb_bob") != "plumb_bob":
+                m = CameraModel(
+                    m.K, np.asarray(ctx.vector(dist or [0, 0, 0, 0], (4, 5, 8), f"{where}.dist")),
+                    w, h, s.get("model", "plumb_bob"),
+                )  # fmt: skip
+            return m
+        if "K" in s:
+            kv = ctx.vector(s["K"], (4, 9), f"{where}.K")
+            K = (
+                np.array([[kv[0], 0, kv[2]], [0, kv[1], kv[3]], [0, 0, 1.0]])
+                if len(kv) == 4
+                else np.array(kv).reshape(3, 3)
+            )
+            dist = s.get("dist")
+            dv = np.asarray(ctx.vector(dist, (4, 5, 8), f"{where}.dist")) if dist else np.zeros(0)
+            return CameraModel(K, dv, w, h, s.get("model", "plumb_bob"))
+    except MarkerServoError as exc:
+        raise ctx.err(where, str(exc)) from None
+    raise ctx.err(where, "missing intrinsics: give hfov_deg, K (fx, fy, cx, cy or 3x3) or file")
+
+
+def _camera_pose(ctx: _Ctx, s: dict[str, Any], where: str, onboard: bool) -> Mat:
+    if onboard:
+        m = ctx.mapping(s.get("mount"), f"{where}.mount")
+        w = f"{where}.mount"
+        x, y, z = (ctx.number(m, k, w, 0.0) for k in ("x", "y", "z"))
+        pitch = math.radians(ctx.number(m, "pitch_deg", w, 0.0))
+        yaw = math.radians(ctx.number(m, "yaw_deg", w, 0.0))
+        return se3(rot_z(yaw) @ forward_camera(pitch=pitch)[:3, :3], [x, y, z])
+    if "position" not in s:
+        raise ctx.err(where, "a fixed camera needs position: [x, y, z] and look_at: [x, y, z]")
+    pos = np.array(ctx.vector(s.get("position"), 3, f"{where}.position"))
+    tgt = np.array(ctx.vector(s.get("look_at"), 3, f"{where}.look_at"))
+    return look_at(pos, tgt, math.radians(ctx.number(s, "roll_deg", where, 0.0)))
+
+
+def look_at(position: Mat, target: Mat, roll: float = 0.0) -> Mat:
+    """T_world_cam of a camera at ``position`` looking at ``target``, image x level.
+
+    Looking straight down, the image's right points along world heading ``roll`` (0: world
+    +x right and +y up, the usual map view)."""
+    z = np.asarray(target, dtype=np.float64) - np.asarray(position, dtype=np.float64)
+    if np.linalg.norm(z) < 1e-9:
+        raise MarkerServoError("camera position and look_at are the same point")
+    z /= np.linalg.norm(z)
+    if abs(float(z[2])) > 0.999:
+        x = np.array([math.cos(roll), math.sin(roll), 0.0])
+        x -= z * float(np.dot(x, z))
+    else:
+        x = np.cross(z, np.array([0.0, 0.0, 1.0]))
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return se3(np.column_stack([x, y, z]), position)
+
+
+def _effects(ctx: _Ctx, d: Any, where: str) -> Effects:
+    s = ctx.mapping(d, where)
+    known = {
+        "noise_sigma",
+        "brightness",
+        "contrast",
+        "gamma",
+        "exposure",
+        "blur_samples",
+        "jpeg_quality",
+    }
+    bad = set(s) - known
+    if bad:
+        raise ctx.err(where, f"unknown effect(s) {sorted(bad)}; known: {sorted(known)}")
+    try:
+        jq = s.get("jpeg_quality")
+        return Effects(
+            noise_sigma=ctx.number(s, "noise_sigma", where, 0.0, nonneg=True),
+            brightness=ctx.number(s, "brightness", where, 0.0),
+            contrast=ctx.number(s, "contrast", where, 1.0, positive=True),
+            gamma=ctx.number(s, "gamma", where, 1.0, positive=True),
+            exposure=ctx.number(s, "exposure", where, 0.0, nonneg=True),
+            blur_samples=int(ctx.number(s, "blur_samples", where, 4.0, positive=True)),
+            jpeg_quality=None if jq is None else int(ctx.number(s, "jpeg_quality", where)),
+        )
+    except MarkerServoError as exc:
+        if str(exc).startswith(ctx.source):
+            raise
+        raise ctx.err(where, str(exc)) from None
+
+
+def _marker(
+    ctx: _Ctx, scene: Scene, raw: Any, where: str, obj: str | None, seen: dict[int, str]
+) -> MarkerSpec:
+    robot_names = {r.name for r in scene.robots}
+    m = ctx.mapping(raw, where)
+    if "id" not in m or isinstance(m["id"], bool) or not isinstance(m["id"], int):
+        raise ctx.err(f"{where}.id", f"a marker needs an integer id, got {m.get('id')!r}")
+    try:
+        dname = canonical_dictionary_name(str(m.get("dictionary", "DICT_5X5_250")))
+    except MarkerServoError as exc:
+        raise ctx.err(f"{where}.dictionary", str(exc)) from None
+    mid = int(m["id"])
+    n = dictionary_size(dname)
+    if not 0 <= mid < n:
+        raise ctx.err(f"{where}.id", f"marker id {mid} is not in {dname} (ids 0..{n - 1})")
+    if mid in seen:
+        raise ctx.err(f"{where}.id", f"marker id {mid} is already used by {seen[mid]}")
+    seen[mid] = where
+    size = ctx.number(m, "size", where, positive=True)
+    quiet = ctx.number(m, "quiet_cells", where, 1.0, nonneg=True)
+    mount: str | None = obj
+    if obj is not None:
+        face = m.get("face", "-x")
+        if face not in _FACES:
+            raise ctx.err(f"{where}.face", f"must be one of {sorted(_FACES)}, got {face!r}")
+        off = ctx.vector(m.get("offset", [0, 0]), 2, f"{where}.offset")
+        box = next(b for b in scene.objects if b.name == obj)
+        T = face_pose(box, face, (off[0], off[1]))
+    else:
+        src = m
+        if "mount" in m:
+            mm = ctx.mapping(m["mount"], f"{where}.mount")
+            mount = mm.get("robot") or mm.get("object")
+            if mount not in robot_names and mount not in {o.name for o in scene.objects}:
+                raise ctx.err(f"{where}.mount", f"no robot or object named {mount!r}")
+            src = mm
+            where = f"{where}.mount"
+        T = _pose_from(ctx, src, where)
+    spec = MarkerSpec(mid, size, T, dname, mount, None, quiet)
+    if m.get("motion") is not None:
+        mo = ctx.mapping(m["motion"], f"{where}.motion")
+        pts = mo.get("path")
+        if not isinstance(pts, list) or len(pts) < 2:
+            raise ctx.err(f"{where}.motion.path", "give at least two [x, y(, z)] points")
+        z0 = float(T[2, 3])
+        path = []
+        for i, p in enumerate(pts):
+            v = ctx.vector(p, (2, 3), f"{where}.motion.path[{i}]")
+            path.append(v if len(v) == 3 else [v[0], v[1], z0])
+        spec.motion = MarkerMotion(
+            np.array(path),
+            ctx.number(mo, "speed", f"{where}.motion", positive=True),
+            _path_mode(ctx, mo.get("mode"), f"{where}.motion.mode", "pingpong"),
+        )
+    return spec
+
+
+def validate(
+    data: Mapping[str, Any], source: str = "<scene>", base_dir: Path | None = None
+) -> Scene:
+    """Turn a scene mapping (parsed YAML) into a checked ``Scene``."""
+    ctx = _Ctx(source, base_dir)
+    unknown = set(data) - _TOP_KEYS
+    if unknown:
+        raise ctx.err(
+            ", ".join(sorted(unknown)),
+            f"unknown key(s); a scene has {', '.join(sorted(_TOP_KEYS))}",
+        )
+    scene = Scene(name=str(data.get("name", Path(source).stem)), source=source)
+    scene.physics_hz = ctx.number(data, "physics_hz", "scene", 100.0, positive=True)
+    scene.background_color = ctx.color(data.get("background"), "background", (90, 90, 90))
+
+    fl = ctx.mapping(data.get("floor"), "floor")
+    ext = fl.get("extent")
+    floor = FloorSpec(color=ctx.color(fl.get("color"), "floor.color", (150, 160, 165)))
+    if ext is not None:
+        e = ctx.vector(ext, 4, "floor.extent")
+        floor.extent = (e[0], e[1], e[2], e[3])
+    if "texture" in fl:
+        import cv2
+
+        p = ctx.path(fl["texture"], "floor.texture")
+        img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+        if img is None:
+            raise ctx.err("floor.texture", f"cannot read image {p}")
+        floor.texture = np.asarray(img, dtype=np.uint8)
+    scene.floor = floor
+
+    if data.get("room") is not None:
+        r = ctx.mapping(data["room"], "room")
+        size = ctx.vector(r.get("size"), 2, "room.size")
+        if min(size) <= 0:
+            raise ctx.err("room.size", f"must be positive, got {size}")
+        cx, cy = ctx.vector(r.get("center", [0, 0]), 2, "room.center")
+        hgt = ctx.number(r, "wall_height", "room", 0.5, positive=True)
+        col = ctx.color(r.get("wall_color"), "room.wall_color", (200, 205, 210))
+        hx, hy = size[0] / 2, size[1] / 2
+        pts = [(cx - hx, cy - hy), (cx + hx, cy - hy), (cx + hx, cy + hy), (cx - hx, cy + hy)]
+        for k in range(4):
+            scene.walls.append(
+                WallSpec(f"room_wall_{k}", pts[k], pts[(k + 1) % 4], hgt, 0.05, col, True)
+            )
+        if ext is None:
+            m = 0.5
+            scene.floor.extent = (cx - hx - m, cy - hy - m, cx + hx + m, cy + hy + m)
+
+    for name, s in _named(ctx, data.get("walls"), "walls"):
+        w = f"walls.{name}"
+        a = ctx.vector(s.get("from"), 2, f"{w}.from")
+        b = ctx.vector(s.get("to"), 2, f"{w}.to")
+        scene.walls.append(
+            WallSpec(
+                name, (a[0], a[1]), (b[0], b[1]),
+                ctx.number(s, "height", w, 0.5, positive=True),
+                ctx.number(s, "thickness", w, 0.05, positive=True),
+                ctx.color(s.get("color"), f"{w}.color", (200, 205, 210)),
+            )
+        )  # fmt: skip
+
+    for name, s in _named(ctx, data.get("obstacles"), "obstacles"):
+        scene.obstacles.append(_box(ctx, name, s, f"obstacles.{name}", COLORS["red"]))
+
+    object_markers: list[tuple[str, list[Any], str]] = []
+    for name, s in _named(ctx, data.get("objects"), "objects"):
+        w = f"objects.{name}"
+        box = _box(ctx, name, s, w, COLORS["wood"])
+        scene.objects.append(box)
+        object_markers.append((name, s.get("markers") or [], w))
+
+    for name, s in _named(ctx, data.get("robots"), "robots"):
+        w = f"robots.{name}"
+        typ = s.get("type")
+        if typ not in ROBOT_MODELS:
+            raise ctx.err(
+                f"{w}.type",
+                f"unknown robot type {typ!r}; valid types: {', '.join(sorted(ROBOT_MODELS))}",
+            )
+        pose = ctx.vector(s.get("pose", [0, 0, 0]), 3, f"{w}.pose")
+        rs = RobotSpec(name, str(typ), pose[0], pose[1], math.radians(pose[2]))
+        if s.get("path") is not None:
+            pts = s["path"]
+            if not isinstance(pts, list) or len(pts) < 2:
+                raise ctx.err(f"{w}.path", "give a list of at least two [x, y] waypoints")
+            rs.path = np.array([ctx.vector(p, 2, f"{w}.path[{i}]") for i, p in enumerate(pts)])
+            rs.path_speed = ctx.number(s, "path_speed", w, 0.1, positive=True)
+            rs.path_mode = _path_mode(ctx, s.get("path_mode"), f"{w}.path_mode", "loop")
+        noise = ctx.mapping(s.get("noise"), f"{w}.noise")
+        rs.slip_noise = ctx.number(noise, "slip", f"{w}.noise", 0.0, nonneg=True)
+        rs.odom_noise = ctx.number(noise, "odom_drift", f"{w}.noise", 0.0, nonneg=True)
+        lim = ctx.mapping(s.get("limits"), f"{w}.limits")
+        try:
+            ROBOT_MODELS[rs.type].with_limits(lim)
+        except MarkerServoError as exc:
+            raise ctx.err(f"{w}.limits", str(exc)) from None
+        rs.limits = {k: float(v) for k, v in lim.items()}
+        if s.get("color") is not None:
+            rs.color = ctx.color(s.get("color"), f"{w}.color", (60, 60, 60))
+        if s.get("controlled"):
+            scene.controlled = name
+        scene.robots.append(rs)
+
+    raw_markers = data.get("markers") or []
+    if not isinstance(raw_markers, list):
+        raise ctx.err("markers", "expected a list of markers")
+    entries: list[tuple[str, Any, str | None]] = [
+        (f"markers[{i}]", m, None) for i, m in enumerate(raw_markers)
+    ]
+    for oname, lst, w in object_markers:
+        if not isinstance(lst, list):
+            raise ctx.err(f"{w}.markers", "expected a list of markers")
+        entries += [(f"{w}.markers[{i}]", m, oname) for i, m in enumerate(lst)]
+    seen: dict[int, str] = {}
+    for where, raw, obj in entries:
+        scene.markers.append(_marker(ctx, scene, raw, where, obj, seen))
+    robot_names = {r.name for r in scene.robots}
+
+    for name, s in _named(ctx, data.get("cameras"), "cameras"):
+        w = f"cameras.{name}"
+        robot = s.get("robot")
+        if robot is not None and robot not in robot_names:
+            raise ctx.err(f"{w}.robot", f"no robot named {robot!r} (have {sorted(robot_names)})")
+        model = _camera_model(ctx, s.get("intrinsics"), f"{w}.intrinsics")
+        model = CameraModel(model.K, model.dist, model.width, model.height, model.model, name)
+        scene.cameras.append(
+            CameraSpec(
+                name=name,
+                model=model,
+                pose=_camera_pose(ctx, s, w, robot is not None),
+                robot=None if robot is None else str(robot),
+                fps=ctx.number(s, "fps", w, 30.0, positive=True),
+                latency=ctx.number(s, "latency", w, 0.0, nonneg=True),
+                effects=_effects(ctx, s.get("effects"), f"{w}.effects"),
+            )
+        )
+    if data.get("controlled") is not None:
+        scene.controlled = str(data["controlled"])
+    if data.get("primary_camera") is not None:
+        scene.primary_camera = str(data["primary_camera"])
+    scene.check()
+    return scene

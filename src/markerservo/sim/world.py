@@ -1,0 +1,893 @@
+"""The simulated world: robots, markers, objects and cameras, stepped at a fixed rate.
+
+``obs = world.step(command)`` advances one control period (the primary camera's frame
+period). Kinematics tick at ``physics_hz`` on a fixed grid of times independent of the
+cameras; a frame captured between two ticks sees the last tick's state carried forward
+at its velocity. Frames are rendered at their capture instant and delivered ``latency``
+seconds later. Behaviours see images and noisy odometry; ``truth()`` is for evaluation.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from markerservo.camera import CameraModel
+from markerservo.errors import MarkerServoError
+from markerservo.messages import Command, Odometry
+from markerservo.pose import rot_z, se3
+from markerservo.sim.render import (
+    Decal,
+    Effects,
+    MarkerDecal,
+    Polygon,
+    SceneGeometry,
+    Solid,
+    TextureDecal,
+    apply_effects,
+    box_solid,
+    prism_solid,
+    render_clean,
+)
+from markerservo.sim.robots import RobotModel, integrate, rate_limit, robot_model
+from markerservo.sim.scene import (
+    BoxSpec,
+    CameraSpec,
+    MarkerSpec,
+    RobotSpec,
+    Scene,
+    flat_pose,
+    load_scene,
+    look_at,
+)
+
+Mat = NDArray[np.float64]
+Image = NDArray[np.uint8]
+_EPS = 1e-9
+
+
+# --- public records -------------------------------------------------------------------
+@dataclass(frozen=True)
+class RobotState:
+    """Ground-truth planar pose in the world and body velocity (base_link)."""
+
+    x: float
+    y: float
+    theta: float
+    v: float = 0.0
+    vy: float = 0.0
+    w: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class VisibleMarker:
+    """A marker fully in view of a camera: true corners (distortion applied) and pose."""
+
+    id: int
+    corners: Mat
+    T_cam_marker: Mat
+
+
+@dataclass(frozen=True)
+class SimObservation:
+    """What one control step hands a behaviour. Cameras without a frame due are absent."""
+
+    time: float
+    images: dict[str, Image]
+    odometry: Odometry
+    stamps: dict[str, float]
+    collisions: list[str]
+    gripper_holding: str | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Footprint:
+    """A planar shape: a circle (radius > 0) or an oriented rectangle (half sizes)."""
+
+    name: str
+    x: float
+    y: float
+    yaw: float = 0.0
+    radius: float = 0.0
+    hx: float = 0.0
+    hy: float = 0.0
+
+    def overlaps(self, other: Footprint) -> bool:
+        return _overlap(self, other)
+
+
+@dataclass(frozen=True, eq=False)
+class Truth:
+    """Ground truth for evaluation only (never give it to a behaviour)."""
+
+    time: float
+    robots: dict[str, RobotState]
+    marker_poses: dict[int, Mat]
+    visible: dict[str, list[VisibleMarker]]
+    visible_stamps: dict[str, float]
+    held: dict[str, str | None]
+    collisions: dict[str, int]
+    object_poses: dict[str, Mat]
+    footprints: dict[str, Footprint]
+    static: tuple[Footprint, ...] = ()
+
+    def footprint_overlap(self, robot: str, margin: float = 0.0) -> list[str]:
+        """Names of walls, obstacles, objects and robots the robot's footprint (grown by
+        ``margin``) overlaps now."""
+        fp = _grow(self.footprints[robot], margin)
+        others = [*self.static, *(f for n, f in self.footprints.items() if n != robot)]
+        return [o.name for o in others if _overlap(fp, o)]
+
+
+# --- internal state -----------------------------------------------------------------------
+@dataclass(eq=False)
+class SimCamera:
+    """A camera in the world. Onboard: ``T_base_cam`` set; fixed: ``T_world_cam`` set."""
+
+    name: str
+    model: CameraModel
+    robot: str | None
+    T_base_cam: Mat | None
+    T_world_cam: Mat | None
+    fps: float
+    latency: float
+    effects: Effects
+    rng: np.random.Generator = field(repr=False, default_factory=np.random.default_rng)
+    next_index: int = 1
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.fps
+
+
+@dataclass(eq=False)
+class SimRobot:
+    """A robot in the world: its model, true state, command and odometry."""
+
+    name: str
+    model: RobotModel
+    spec: RobotSpec
+    x: float
+    y: float
+    theta: float
+    v: float = 0.0
+    vy: float = 0.0
+    w: float = 0.0
+    target: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    odom: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    odom_vel: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gripper_closed: bool = False
+    gripper_timer: float = 0.0
+    gripper_goal: str | None = None
+    holding: str | None = None
+    T_base_held: Mat | None = None
+    contacts: frozenset[str] = frozenset()
+    collision_count: int = 0
+    path_index: int = 1
+    path_dir: int = 1
+    path_done: bool = False
+
+    @property
+    def state(self) -> RobotState:
+        return RobotState(self.x, self.y, self.theta, self.v, self.vy, self.w)
+
+    def pose_at(self, dt: float) -> tuple[float, float, float]:
+        """Pose ``dt`` seconds after the last tick at the current velocity."""
+        if abs(dt) < _EPS:
+            return self.x, self.y, self.theta
+        return integrate(self.x, self.y, self.theta, self.v, self.vy, self.w, dt)
+
+    def footprint(self, x: float | None = None, y: float | None = None,
+                  theta: float | None = None) -> Footprint:  # fmt: skip
+        x = self.x if x is None else x
+        y = self.y if y is None else y
+        th = self.theta if theta is None else theta
+        m = self.model
+        if m.circular:
+            return Footprint(self.name, x, y, th, radius=m.footprint_radius)
+        cx = x + m.body_offset * math.cos(th)
+        cy = y + m.body_offset * math.sin(th)
+        return Footprint(self.name, cx, cy, th, hx=m.footprint_length / 2, hy=m.footprint_width / 2)
+
+
+@dataclass(eq=False)
+class _Object:
+    spec: BoxSpec
+    x: float
+    y: float
+    z0: float
+    yaw: float
+
+    @property
+    def T_world(self) -> Mat:
+        return se3(rot_z(self.yaw), [self.x, self.y, self.z0])
+
+
+def _T_world_base(x: float, y: float, th: float) -> Mat:
+    return se3(rot_z(th), [x, y, 0.0])
+
+
+def _inv(T: Mat) -> Mat:
+    R, t = T[:3, :3], T[:3, 3]
+    return se3(R.T, -R.T @ t)
+
+
+# --- geometry helpers ---------------------------------------------------------------------
+def _grow(f: Footprint, m: float) -> Footprint:
+    if m == 0:
+        return f
+    if f.radius > 0:
+        return Footprint(f.name, f.x, f.y, f.yaw, radius=f.radius + m)
+    return Footprint(f.name, f.x, f.y, f.yaw, hx=f.hx + m, hy=f.hy + m)
+
+
+def _overlap(a: Footprint, b: Footprint) -> bool:
+    if a.radius > 0 and b.radius > 0:
+        return math.hypot(a.x - b.x, a.y - b.y) < a.radius + b.radius
+    if a.radius > 0 or b.radius > 0:
+        c, r = (a, b) if a.radius > 0 else (b, a)
+        co, si = math.cos(r.yaw), math.sin(r.yaw)
+        dx, dy = c.x - r.x, c.y - r.y
+        lx, ly = co * dx + si * dy, -si * dx + co * dy
+        qx = max(-r.hx, min(r.hx, lx))
+        qy = max(-r.hy, min(r.hy, ly))
+        return math.hypot(lx - qx, ly - qy) < c.radius
+
+    # Two oriented rectangles: separating axis theorem on their four edge normals.
+    def corners(f: Footprint) -> Mat:
+        co, si = math.cos(f.yaw), math.sin(f.yaw)
+        loc = np.array([[f.hx, f.hy], [-f.hx, f.hy], [-f.hx, -f.hy], [f.hx, -f.hy]])
+        return loc @ np.array([[co, si], [-si, co]]) + [f.x, f.y]
+
+    ca, cb = corners(a), corners(b)
+    for f in (a, b):
+        for ang in (f.yaw, f.yaw + math.pi / 2):
+            ax = np.array([math.cos(ang), math.sin(ang)])
+            pa, pb = ca @ ax, cb @ ax
+            if pa.max() <= pb.min() or pb.max() <= pa.min():
+                return False
+    return True
+
+
+@dataclass(frozen=True, eq=False)
+class _Obb:
+    """A box for occlusion rays: centre, yaw, half sizes."""
+
+    name: str
+    center: Mat
+    yaw: float
+    half: Mat
+
+    def blocks(self, origin: Mat, targets: Mat) -> NDArray[np.bool_]:
+        """Does the box cut the segments origin -> target (strictly between)?"""
+        R = rot_z(self.yaw)
+        o = R.T @ (origin - self.center)
+        d = (targets - origin) @ R  # directions in the box frame
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = (-self.half - o) / d
+            t2 = (self.half - o) / d
+        t1 = np.where(np.abs(d) < 1e-12, np.where(np.abs(o) <= self.half, -np.inf, np.inf), t1)
+        t2 = np.where(np.abs(d) < 1e-12, np.where(np.abs(o) <= self.half, np.inf, -np.inf), t2)
+        tmin = np.minimum(t1, t2).max(axis=1)
+        tmax = np.maximum(t1, t2).min(axis=1)
+        return np.asarray((tmax >= tmin) & (tmax > 1e-6) & (tmin < 1.0 - 1e-4))
+
+
+def _box_obb(b: BoxSpec, x: float | None = None, y: float | None = None,
+             z0: float | None = None, yaw: float | None = None) -> _Obb:  # fmt: skip
+    cx = b.center[0] if x is None else x
+    cy = b.center[1] if y is None else y
+    z = b.z0 if z0 is None else z0
+    half = np.array(b.size) / 2
+    return _Obb(b.name, np.array([cx, cy, z + half[2]]), b.yaw if yaw is None else yaw, half)
+
+
+def _wall_box(w: Any) -> BoxSpec:
+    (ax, ay), (bx, by) = w.start, w.end
+    length = math.hypot(bx - ax, by - ay)
+    yaw = math.atan2(by - ay, bx - ax)
+    return BoxSpec(
+        w.name, ((ax + bx) / 2, (ay + by) / 2), (length + w.thickness, w.thickness, w.height),
+        yaw, 0.0, w.color,
+    )  # fmt: skip
+
+
+def _box_footprint(b: BoxSpec, x: float, y: float, yaw: float) -> Footprint:
+    return Footprint(b.name, x, y, yaw, hx=b.size[0] / 2, hy=b.size[1] / 2)
+
+
+def _path_point(path: Mat, speed: float, mode: str, t: float) -> Mat:
+    """Position along a polyline after travelling speed * t (loop, pingpong, once)."""
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    if mode == "loop":
+        closing = float(np.linalg.norm(path[0] - path[-1]))
+        if closing > 1e-9:
+            path = np.vstack([path, path[:1]])
+            seg = np.append(seg, closing)
+    total = float(seg.sum())
+    if total <= 0:
+        return np.asarray(path[0], dtype=np.float64)
+    s = speed * t
+    if mode == "loop":
+        s %= total
+    elif mode == "pingpong":
+        s %= 2 * total
+        if s > total:
+            s = 2 * total - s
+    else:
+        s = min(s, total)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    k = int(np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1))
+    a = (s - cum[k]) / seg[k] if seg[k] > 0 else 0.0
+    return np.asarray(path[k] + a * (path[k + 1] - path[k]), dtype=np.float64)
+
+
+# --- the world ------------------------------------------------------------------------------
+class World:
+    """A running simulation of one ``Scene``. Deterministic given the scene and seed."""
+
+    def __init__(self, scene: Scene, seed: int = 0, realtime: bool = False) -> None:
+        scene.check()
+        if not scene.cameras:
+            raise MarkerServoError(f"{scene.source}: cameras: a scene needs at least one camera")
+        self.scene = scene
+        self.seed = int(seed)
+        self.realtime = realtime
+        ss = np.random.SeedSequence(self.seed)
+        kids = ss.spawn(1 + len(scene.cameras))
+        self._rng = np.random.default_rng(kids[0])
+        self.physics_dt = 1.0 / scene.physics_hz
+        self._robots: dict[str, SimRobot] = {}
+        for rs in scene.robots:
+            model = robot_model(rs.type).with_limits(rs.limits)
+            if rs.color is not None:
+                from dataclasses import replace
+
+                model = replace(model, body_color=rs.color)
+            self._robots[rs.name] = SimRobot(rs.name, model, rs, rs.x, rs.y, rs.theta)
+        self.controlled: str = scene.controlled or next(
+            (r.name for r in scene.robots if r.path is None),
+            scene.robots[0].name if scene.robots else "",
+        )
+        self.cameras: dict[str, SimCamera] = {}
+        for cs, kid in zip(scene.cameras, kids[1:], strict=True):
+            self.cameras[cs.name] = self._make_camera(cs, np.random.default_rng(kid))
+        primary = scene.primary_camera
+        if primary is None:
+            onboard = [c.name for c in scene.cameras if c.robot == self.controlled]
+            primary = onboard[0] if onboard else scene.cameras[0].name
+        self.primary_camera = primary
+        self.dt = 1.0 / self.cameras[primary].fps
+        self._objects = {
+            b.name: _Object(b, b.center[0], b.center[1], b.z0, b.yaw) for b in scene.objects
+        }
+        self._markers: dict[int, MarkerSpec] = {m.id: m for m in scene.markers}
+        self._marker_override: dict[int, Mat] = {}
+        self._hidden: set[int] = set()
+        self._steps = 0
+        self._tick = 0
+        self.time = 0.0
+        self._pending: list[tuple[float, str, float, Image, list[VisibleMarker]]] = []
+        self._visible: dict[str, list[VisibleMarker]] = {}
+        self._visible_stamp: dict[str, float] = {}
+        self._wall_start = _time.monotonic()
+        self._build_static()
+
+    # --- construction -------------------------------------------------------------------
+    @classmethod
+    def from_scene(
+        cls,
+        name_or_path: str | Path,
+        seed: int = 0,
+        realtime: bool = False,
+        overrides: Mapping[str, Any] | None = None,
+    ) -> World:
+        """A built-in scene by name (``list_scenes()``) or a YAML file."""
+        return cls(load_scene(name_or_path, overrides), seed=seed, realtime=realtime)
+
+    def _make_camera(self, cs: CameraSpec, rng: np.random.Generator) -> SimCamera:
+        onboard = cs.robot is not None
+        return SimCamera(
+            cs.name, cs.model, cs.robot,
+            cs.pose.copy() if onboard else None,
+            None if onboard else cs.pose.copy(),
+            cs.fps, cs.latency, cs.effects, rng,
+        )  # fmt: skip
+
+    def _build_static(self) -> None:
+        sc = self.scene
+        x0, y0, x1, y1 = sc.floor.extent
+        floor_pts = np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]])
+        bg: list[Polygon | Solid | Decal] = []
+        if sc.floor.texture is not None:
+            T = flat_pose((x0 + x1) / 2, (y0 + y1) / 2, 0.0, 0.0)
+            bg.append(TextureDecal(sc.floor.texture, x1 - x0, y1 - y0, T))
+        else:
+            bg.append(Polygon(floor_pts, sc.floor.color, np.array([0.0, 0.0, 1.0])))
+        self._floor_layers = bg
+        self._boundary: list[Solid] = []
+        self._static_solids: list[Solid] = []
+        self._static_obbs: list[_Obb] = []
+        self._static_fp: list[Footprint] = []
+        for w in sc.walls:
+            b = _wall_box(w)
+            solid = box_solid(b.name, b.center, b.size, b.yaw, 0.0, b.color)
+            (self._boundary if w.boundary else self._static_solids).append(solid)
+            self._static_obbs.append(_box_obb(b))
+            self._static_fp.append(_box_footprint(b, b.center[0], b.center[1], b.yaw))
+        for b in sc.obstacles:
+            decals = self._decals_on(b.name, se3(rot_z(b.yaw), [b.center[0], b.center[1], b.z0]))
+            self._static_solids.append(
+                box_solid(b.name, b.center, b.size, b.yaw, b.z0, b.color, decals)
+            )
+            self._static_obbs.append(_box_obb(b))
+            if b.collidable:
+                self._static_fp.append(_box_footprint(b, b.center[0], b.center[1], b.yaw))
+
+    # --- accessors ----------------------------------------------------------------------
+    def robot(self, name: str) -> SimRobot:
+        if name not in self._robots:
+            raise MarkerServoError(f"no robot named {name!r}; robots: {sorted(self._robots)}")
+        return self._robots[name]
+
+    @property
+    def robots(self) -> dict[str, SimRobot]:
+        return dict(self._robots)
+
+    # --- runtime edits (tests, benchmarks) -------------------------------------------------
+    def set_marker_pose(self, marker_id: int, T_world_marker: Mat) -> None:
+        """Place a marker (it stops following its motion or mount)."""
+        self._marker_spec(marker_id)
+        self._marker_override[marker_id] = np.asarray(T_world_marker, dtype=np.float64).copy()
+
+    def set_marker_visible(self, marker_id: int, visible: bool) -> None:
+        """Take a marker away (False) and bring it back (True)."""
+        self._marker_spec(marker_id)
+        if visible:
+            self._hidden.discard(marker_id)
+        else:
+            self._hidden.add(marker_id)
+
+    def set_robot_pose(self, name: str, x: float, y: float, theta: float) -> None:
+        """Teleport a robot (its odometry does not notice, as on a real robot)."""
+        r = self.robot(name)
+        r.x, r.y, r.theta = float(x), float(y), float(theta)
+        r.v = r.vy = r.w = 0.0
+
+    def _marker_spec(self, marker_id: int) -> MarkerSpec:
+        if marker_id not in self._markers:
+            raise MarkerServoError(
+                f"no marker with id {marker_id} in the scene; ids: {sorted(self._markers)}"
+            )
+        return self._markers[marker_id]
+
+    # --- poses at an instant ----------------------------------------------------------------
+    def _robot_poses(self, t: float) -> dict[str, tuple[float, float, float]]:
+        dt = t - self._tick * self.physics_dt
+        return {n: r.pose_at(dt) for n, r in self._robots.items()}
+
+    def _object_T(self, name: str, poses: Mapping[str, tuple[float, float, float]]) -> Mat:
+        for r in self._robots.values():
+            if r.holding == name and r.T_base_held is not None:
+                return _T_world_base(*poses[r.name]) @ r.T_base_held
+        return self._objects[name].T_world
+
+    def _marker_T(
+        self, m: MarkerSpec, t: float, poses: Mapping[str, tuple[float, float, float]]
+    ) -> Mat:
+        if m.id in self._marker_override:
+            return self._marker_override[m.id]
+        T = m.pose
+        if m.motion is not None:
+            T = T.copy()
+            T[:3, 3] = _path_point(m.motion.path, m.motion.speed, m.motion.mode, t)
+        if m.mount is None:
+            return T
+        if m.mount in self._robots:
+            return _T_world_base(*poses[m.mount]) @ T
+        return self._object_T(m.mount, poses) @ T
+
+    def marker_poses(self, t: float | None = None) -> dict[int, Mat]:
+        t = self.time if t is None else t
+        poses = self._robot_poses(t)
+        return {i: self._marker_T(m, t, poses) for i, m in self._markers.items()}
+
+    def _decal(self, m: MarkerSpec, T: Mat) -> MarkerDecal:
+        return MarkerDecal(m.id, m.dictionary, m.size, T, m.quiet_cells)
+
+    def _decals_on(self, mount: str, T_world_mount: Mat) -> list[Decal]:
+        out: list[Decal] = []
+        for m in self._markers.values():
+            if m.mount == mount and m.id not in self._hidden and m.id not in self._marker_override:
+                out.append(self._decal(m, T_world_mount @ m.pose))
+        return out
+
+    # --- geometry -------------------------------------------------------------------------
+    def geometry(self, t: float | None = None, exclude_robot: str | None = None) -> SceneGeometry:
+        """Everything visible at time ``t`` (default now); ``exclude_robot``: the body of
+        the robot a camera sits on is left out (a camera does not see itself)."""
+        t = self.time if t is None else t
+        poses = self._robot_poses(t)
+        bg: list[Polygon | Solid | Decal] = [*self._floor_layers, *self._boundary]
+        items: list[Solid | Decal] = list(self._static_solids)
+        for r in self._robots.values():
+            if r.name == exclude_robot:
+                continue
+            x, y, th = poses[r.name]
+            m = r.model
+            T = _T_world_base(x, y, th)
+            decals = self._decals_on(r.name, T)
+            c = (x + m.body_offset * math.cos(th), y + m.body_offset * math.sin(th))
+            if m.type == "turtlebot3_burger":
+                items.append(
+                    prism_solid(r.name, c, max(m.body_size[:2]) / 2, m.body_size[2], m.body_color,
+                                8, 0.0, th, decals)
+                )  # fmt: skip
+            else:
+                items.append(box_solid(r.name, c, m.body_size, th, 0.0, m.body_color, decals))
+        for name, ob in self._objects.items():
+            T = self._object_T(name, poses)
+            yaw = math.atan2(T[1, 0], T[0, 0])
+            items.append(
+                box_solid(name, (float(T[0, 3]), float(T[1, 3])), ob.spec.size, yaw, float(T[2, 3]), ob.spec.color,
+                          self._decals_on(name, T))
+            )  # fmt: skip
+        for mk in self._markers.values():
+            if mk.id in self._hidden:
+                continue
+            if mk.mount is not None and mk.id not in self._marker_override:
+                continue
+            T = self._marker_T(mk, t, poses)
+            d = self._decal(mk, T)
+            if T[2, 2] > 0.99 and T[2, 3] < 0.01:
+                bg.append(d)  # lying on the floor: under everything standing on it
+            else:
+                items.append(d)
+        return SceneGeometry(self.scene.background_color, bg, items)
+
+    def _occluders(self, t: float, poses: Mapping[str, tuple[float, float, float]]) -> list[_Obb]:
+        obbs = list(self._static_obbs)
+        for r in self._robots.values():
+            x, y, th = poses[r.name]
+            m = r.model
+            c = np.array([x + m.body_offset * math.cos(th), y + m.body_offset * math.sin(th),
+                          m.body_size[2] / 2])  # fmt: skip
+            obbs.append(_Obb(r.name, c, th, np.array(m.body_size) / 2))
+        for name, ob in self._objects.items():
+            T = self._object_T(name, poses)
+            yaw = math.atan2(T[1, 0], T[0, 0])
+            obbs.append(_box_obb(ob.spec, float(T[0, 3]), float(T[1, 3]), float(T[2, 3]), yaw))
+        return obbs
+
+    def camera_pose(self, name: str, t: float | None = None) -> Mat:
+        """T_world_cam of a camera at time ``t`` (default now)."""
+        cam = self.cameras[name]
+        if cam.T_world_cam is not None:
+            return cam.T_world_cam
+        assert cam.robot is not None and cam.T_base_cam is not None
+        x, y, th = self._robot_poses(self.time if t is None else t)[cam.robot]
+        return _T_world_base(x, y, th) @ cam.T_base_cam
+
+    def visible_markers(self, name: str, t: float | None = None) -> list[VisibleMarker]:
+        """Markers fully in view of a camera at ``t``: in front, facing it, all four corners
+        inside the image, and no corner or the centre hidden behind a body."""
+        t = self.time if t is None else t
+        cam = self.cameras[name]
+        poses = self._robot_poses(t)
+        T_wc = self.camera_pose(name, t)
+        T_cw = _inv(T_wc)
+        origin = T_wc[:3, 3]
+        w, h = cam.model.size
+        occ = self._occluders(t, poses)
+        out = []
+        for m in self._markers.values():
+            if m.id in self._hidden:
+                continue
+            T_wm = self._marker_T(m, t, poses)
+            T_cm = T_cw @ T_wm
+            if float(np.dot(T_cm[:3, 2], T_cm[:3, 3])) >= 0:
+                continue  # seen from behind
+            hs = m.size / 2
+            obj = np.array([[-hs, hs, 0], [hs, hs, 0], [hs, -hs, 0], [-hs, -hs, 0], [0, 0, 0.0]])
+            pc = obj @ T_cm[:3, :3].T + T_cm[:3, 3]
+            if np.any(pc[:, 2] <= 0.01):
+                continue
+            px = cam.model.project(pc[:4])
+            if not np.all(np.isfinite(px)) or np.any(px < -0.5) or np.any(px[:, 0] > w - 0.5) \
+                    or np.any(px[:, 1] > h - 0.5):  # fmt: skip
+                continue
+            pw = obj @ T_wm[:3, :3].T + T_wm[:3, 3]
+            skip = {m.mount, cam.robot}
+            if any(np.any(o.blocks(origin, pw)) for o in occ if o.name not in skip):
+                continue
+            out.append(VisibleMarker(m.id, px, T_cm))
+        out.sort(key=lambda v: v.id)
+        return out
+
+    # --- rendering -------------------------------------------------------------------------
+    def render_camera(self, name: str, t: float | None = None, effects: bool = True) -> Image:
+        """The frame camera ``name`` captures at time ``t`` (default now), with its effects
+        (motion blur averages renders over the exposure) drawn from its own rng."""
+        t = self.time if t is None else t
+        cam = self.cameras[name]
+        fx = cam.effects
+        n = fx.blur_samples if (effects and fx.exposure > 0) else 1
+        if n == 1:
+            img = render_clean(cam.model, self.camera_pose(name, t), self.geometry(t, cam.robot))
+        else:
+            acc = np.zeros((cam.model.size[1], cam.model.size[0], 3), np.float32)
+            for j in range(n):
+                ts = t - fx.exposure * (1.0 - j / (n - 1))
+                frame = render_clean(
+                    cam.model, self.camera_pose(name, ts), self.geometry(ts, cam.robot)
+                )
+                cv2.accumulate(frame, acc)
+            img = np.asarray(np.clip(acc / n + 0.5, 0, 255), dtype=np.uint8)
+        return apply_effects(img, fx, cam.rng) if effects else img
+
+    def top_view(self, size: int = 800) -> Image:
+        """A near-orthographic view from above with robot names and headings (for authors)."""
+        x0, y0, x1, y1 = self.scene.floor.extent
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        span = max(x1 - x0, y1 - y0)
+        height = 40.0 * span
+        f = size / 2 / (span / 2 / height)
+        K = np.array([[f, 0, (size - 1) / 2], [0, f, (size - 1) / 2], [0, 0, 1.0]])
+        cam = _top_camera(K, size)
+        T = look_at(np.array([cx, cy, height]), np.array([cx, cy, 0.0]), 0.0)
+        img = render_clean(cam, T, self.geometry())
+        T_cw = _inv(T)
+        for r in self._robots.values():
+            p = np.array([[r.x, r.y, 0.3], [r.x + 0.2 * math.cos(r.theta),
+                          r.y + 0.2 * math.sin(r.theta), 0.3]])  # fmt: skip
+            uv = cam.project(p @ T_cw[:3, :3].T + T_cw[:3, 3])
+            a, b = (round(v) for v in uv[0]), (round(v) for v in uv[1])
+            pa, pb = tuple(a), tuple(b)
+            cv2.arrowedLine(img, pa, pb, (0, 220, 255), 2, cv2.LINE_AA, tipLength=0.3)
+            cv2.putText(img, r.name, (pa[0] + 6, pa[1] - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                        (0, 220, 255), 1, cv2.LINE_AA)  # fmt: skip
+        for c in self.cameras.values():
+            if c.T_world_cam is None:
+                continue
+            uv = cam.project((c.T_world_cam[:3, 3] * [1, 1, 0] + [0, 0, 0.3]) @ T_cw[:3, :3].T
+                             + T_cw[:3, 3])[0]  # fmt: skip
+            q = (round(uv[0]), round(uv[1]))
+            cv2.drawMarker(img, q, (255, 200, 0), cv2.MARKER_TILTED_CROSS, 14, 2)
+            cv2.putText(img, c.name, (q[0] + 8, q[1] + 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                        (255, 200, 0), 1, cv2.LINE_AA)  # fmt: skip
+        return img
+
+    # --- stepping ---------------------------------------------------------------------------
+    def step(self, command: Command | None = None) -> SimObservation:
+        """Apply ``command`` to the controlled robot for one control period and return the
+        frames delivered during it, the odometry at its end and the contacts it had."""
+        ctrl = self._robots.get(self.controlled)
+        if ctrl is not None and command is not None:
+            ctrl.target = ctrl.model.saturate(command)
+            if command.gripper is not None and ctrl.model.gripper:
+                self._gripper(ctrl, command.gripper)
+        t0 = self.time
+        self._steps += 1
+        t_end = self._steps * self.dt
+        captures: list[tuple[float, str]] = []
+        for cam in self.cameras.values():
+            while True:
+                tc = cam.next_index / cam.fps
+                if tc > t_end + _EPS:
+                    break
+                captures.append((tc, cam.name))
+                cam.next_index += 1
+        captures.sort()
+        contacts: list[str] = []
+        for tc, name in captures:
+            self._advance(tc, contacts)
+            img = self.render_camera(name, tc)
+            vis = self.visible_markers(name, tc)
+            cam = self.cameras[name]
+            self._pending.append((tc + cam.latency, name, tc, img, vis))
+        self._advance(t_end, contacts)
+        self.time = t_end
+        images: dict[str, Image] = {}
+        stamps: dict[str, float] = {}
+        keep = []
+        for item in sorted(self._pending, key=lambda p: p[0]):
+            due, name, tc, img, vis = item
+            if due <= t_end + _EPS:
+                images[name] = img
+                stamps[name] = tc
+                self._visible[name] = vis
+                self._visible_stamp[name] = tc
+            else:
+                keep.append(item)
+        self._pending = keep
+        if self.realtime:
+            lag = self._wall_start + t_end - _time.monotonic()
+            if lag > 0:
+                _time.sleep(lag)
+        del t0
+        return SimObservation(
+            time=t_end,
+            images=images,
+            odometry=self._odometry(ctrl, t_end),
+            stamps=stamps,
+            collisions=list(dict.fromkeys(contacts)),
+            gripper_holding=None if ctrl is None else ctrl.holding,
+        )
+
+    def _odometry(self, r: SimRobot | None, t: float) -> Odometry:
+        if r is None:
+            return Odometry(stamp=t)
+        v, vy, w = r.odom_vel
+        return Odometry(r.odom[0], r.odom[1], r.odom[2], v, vy, w, t)
+
+    def _advance(self, t: float, contacts: list[str]) -> None:
+        h = self.physics_dt
+        while (self._tick + 1) * h <= t + _EPS:
+            self._physics_tick(h, contacts)
+            self._tick += 1
+
+    def _gripper(self, r: SimRobot, action: str) -> None:
+        if action == "close" and not r.gripper_closed and r.gripper_goal != "close":
+            r.gripper_goal, r.gripper_timer = "close", r.model.gripper_time
+        elif action == "open" and (r.gripper_closed or r.gripper_goal == "close"):
+            r.gripper_goal, r.gripper_timer = "open", r.model.gripper_time
+            r.holding, r.T_base_held = None, None  # the jaws let go at once
+        elif action not in ("open", "close"):
+            raise MarkerServoError(f"gripper action must be 'open' or 'close', got {action!r}")
+
+    def _grasp(self, r: SimRobot) -> None:
+        m = r.model
+        T_wb = _T_world_base(r.x, r.y, r.theta)
+        T_bw = _inv(T_wb)
+        taken = {o.holding for o in self._robots.values()}
+        best: tuple[float, str] | None = None
+        for name, ob in self._objects.items():
+            if name in taken:
+                continue
+            c = T_bw @ np.array([ob.x, ob.y, ob.z0 + ob.spec.size[2] / 2, 1.0])
+            if m.jaw_x[0] <= c[0] <= m.jaw_x[1] and abs(c[1]) <= m.jaw_half_width \
+                    and m.jaw_z[0] <= c[2] <= m.jaw_z[1]:  # fmt: skip
+                d = abs(c[1]) + abs(c[0] - sum(m.jaw_x) / 2)
+                if best is None or d < best[0]:
+                    best = (d, name)
+        if best is not None:
+            ob = self._objects[best[1]]
+            r.holding = best[1]
+            r.T_base_held = T_bw @ ob.T_world
+
+    def _physics_tick(self, h: float, contacts: list[str]) -> None:
+        t = self._tick * h
+        for r in self._robots.values():
+            if r.spec.path is not None:
+                r.target = self._follow_path(r)
+            m = r.model
+            tv, tvy, tw = r.target
+            r.v = rate_limit(r.v, tv, m.a_max, h)
+            r.vy = rate_limit(r.vy, tvy, m.ay_max, h) if m.holonomic else 0.0
+            r.w = rate_limit(r.w, tw, m.alpha_max, h)
+            v, vy, w = r.v, r.vy, r.w
+            # Wheel slip: the ground moves the robot a little differently from the wheels.
+            if r.spec.slip_noise > 0:
+                k = self._rng.normal(1.0, r.spec.slip_noise, 3)
+                v, vy, w = v * k[0], vy * k[1], w * k[2]
+            nx, ny, nth = integrate(r.x, r.y, r.theta, v, vy, w, h)
+            hit = self._hits(r, nx, ny, nth)
+            if hit:
+                r.v = r.vy = r.w = 0.0  # stopped at contact
+                new = frozenset(hit)
+                if new - r.contacts:
+                    r.collision_count += 1
+                r.contacts = new
+                if r.name == self.controlled:
+                    contacts.extend(hit)
+            else:
+                r.x, r.y, r.theta = nx, ny, nth
+                r.contacts = frozenset()
+            # Odometry integrates the wheel speeds (not the slip), with drift noise.
+            ov, ovy, ow = (0.0, 0.0, 0.0) if hit else (r.v, r.vy, r.w)
+            if r.spec.odom_noise > 0 and not hit:
+                k = self._rng.normal(0.0, r.spec.odom_noise, 3)
+                ov, ovy, ow = ov * (1 + k[0]), ovy * (1 + k[1]), ow + k[2] * max(abs(ov), abs(ow))
+            r.odom[0], r.odom[1], r.odom[2] = integrate(
+                r.odom[0], r.odom[1], r.odom[2], ov, ovy, ow, h
+            )
+            r.odom_vel = (ov, ovy, ow)
+            if r.gripper_goal is not None:
+                r.gripper_timer -= h
+                if r.gripper_timer <= 0:
+                    r.gripper_closed = r.gripper_goal == "close"
+                    if r.gripper_closed:
+                        self._grasp(r)
+                    r.gripper_goal = None
+        del t
+
+    def _hits(self, r: SimRobot, x: float, y: float, th: float) -> list[str]:
+        """Bodies the move to (x, y, th) would newly touch (a robot placed inside one may
+        still drive out of it)."""
+        new, now = r.footprint(x, y, th), r.footprint()
+        held = {o.holding for o in self._robots.values()}
+        bodies = list(self._static_fp)
+        for name, ob in self._objects.items():
+            if name not in held and ob.spec.collidable:
+                bodies.append(_box_footprint(ob.spec, ob.x, ob.y, ob.yaw))
+        bodies += [o.footprint() for o in self._robots.values() if o is not r]
+        return [b.name for b in bodies if _overlap(new, b) and not _overlap(now, b)]
+
+    def _follow_path(self, r: SimRobot) -> tuple[float, float, float]:
+        """Scripted robots: turn towards the next waypoint, drive when roughly facing it."""
+        path = r.spec.path
+        assert path is not None
+        if r.path_done:
+            return (0.0, 0.0, 0.0)
+        goal = path[r.path_index]
+        dx, dy = goal[0] - r.x, goal[1] - r.y
+        if math.hypot(dx, dy) < 0.03:
+            n = len(path)
+            mode = r.spec.path_mode
+            if mode == "loop":
+                r.path_index = (r.path_index + 1) % n
+            elif mode == "pingpong":
+                if not 0 <= r.path_index + r.path_dir < n:
+                    r.path_dir = -r.path_dir
+                r.path_index += r.path_dir
+            elif r.path_index + 1 < n:
+                r.path_index += 1
+            else:
+                r.path_done = True
+                return (0.0, 0.0, 0.0)
+            goal = path[r.path_index]
+            dx, dy = goal[0] - r.x, goal[1] - r.y
+        err = math.atan2(dy, dx) - r.theta
+        err = math.atan2(math.sin(err), math.cos(err))
+        v = min(r.spec.path_speed, r.model.v_max) * max(0.0, math.cos(err)) ** 3
+        return r.model.saturate(Command(v, 0.0, 3.0 * err))
+
+    # --- truth ------------------------------------------------------------------------------
+    def truth(self) -> Truth:
+        """Ground truth now (evaluation only)."""
+        poses = self._robot_poses(self.time)
+        robots = {}
+        for n, r in self._robots.items():
+            x, y, th = poses[n]
+            robots[n] = RobotState(x, y, th, r.v, r.vy, r.w)
+        objects = {n: self._object_T(n, poses) for n in self._objects}
+        fps = {n: r.footprint(*poses[n]) for n, r in self._robots.items()}
+        static = [*self._static_fp]
+        held = {o.holding for o in self._robots.values()}
+        for n, ob in self._objects.items():
+            if n not in held:
+                static.append(_box_footprint(ob.spec, ob.x, ob.y, ob.yaw))
+        return Truth(
+            time=self.time,
+            robots=robots,
+            marker_poses={
+                i: T for i, T in self.marker_poses(self.time).items() if i not in self._hidden
+            },
+            visible={k: list(v) for k, v in self._visible.items()},
+            visible_stamps=dict(self._visible_stamp),
+            held={n: r.holding for n, r in self._robots.items() if r.model.gripper},
+            collisions={n: r.collision_count for n, r in self._robots.items()},
+            object_poses=objects,
+            footprints=fps,
+            static=tuple(static),
+        )
+
+
+_TOP_CAMS: dict[tuple[int, float], CameraModel] = {}
+
+
+def _top_camera(K: Mat, size: int) -> CameraModel:
+    key = (size, float(K[0, 0]))
+    cam = _TOP_CAMS.get(key)
+    if cam is None:
+        cam = CameraModel(K, np.zeros(5), size, size, name="top")
+        _TOP_CAMS[key] = cam
+    return cam
