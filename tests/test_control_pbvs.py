@@ -128,3 +128,12 @@ def test_non_finite_inputs_raise() -> None:
         planar_error(DEFAULT_T_BASE_CAM, np.full((4, 4), np.nan), goal_in_front_of_marker())
     with pytest.raises(MarkerServoError):
         holonomic_command(PlanarError(math.nan, 0, 0))
+
+
+def test_goal_above_a_flat_marker_uses_the_image_up_axis() -> None:
+    # a marker lying flat 1 m ahead, its y axis pointing forward; the goal looks down on it
+    T_base_marker = se3(np.eye(3), [1.0, 0.0, 0.0])
+    T_cam_marker = inv(DEFAULT_T_BASE_CAM) @ T_base_marker
+    err = planar_error(DEFAULT_T_BASE_CAM, T_cam_marker, goal_in_front_of_marker((0, 0, 0.3)))
+    assert err.x == pytest.approx(1.0)
+    assert err.yaw == pytest.approx(math.pi / 2)  # image-up (-y of goal = marker +y) is +y base

@@ -61,11 +61,19 @@ class PlanarError:
 
 
 def _forward_yaw(R: NDArray[Any]) -> float:
-    """Heading in the ground plane of a frame's z axis (the optical / tool forward axis)."""
-    z = np.asarray(R)[:, 2]
-    if math.hypot(float(z[0]), float(z[1])) < 1e-9:
-        raise MarkerServoError("the tool or goal looks straight up or down; no planar heading")
-    return math.atan2(float(z[1]), float(z[0]))
+    """Heading in the ground plane of a frame's z axis (the optical / tool forward axis).
+
+    A frame looking straight down (a goal above a marker lying flat) has no such heading;
+    its image-up axis (-y) is then the direction it would drive towards.
+    """
+    Rm = np.asarray(R)
+    z = Rm[:, 2]
+    if math.hypot(float(z[0]), float(z[1])) > 1e-6:
+        return math.atan2(float(z[1]), float(z[0]))
+    up = -Rm[:, 1]
+    if math.hypot(float(up[0]), float(up[1])) > 1e-6:
+        return math.atan2(float(up[1]), float(up[0]))
+    raise MarkerServoError("the tool or goal frame is degenerate; no planar heading")
 
 
 def planar_error(
