@@ -61,7 +61,7 @@ def accuracy(z: float, noise_sigma: float, n: int = N_POSES, seed: int = 0) -> d
 
 
 # (z, max median position error as a fraction of z, max median angle error in degrees)
-LIMITS = [(0.5, 0.005, 1.0), (1.0, 0.01, 2.0), (2.0, 0.03, 4.0)]
+LIMITS = [(0.5, 0.003, 0.5), (1.0, 0.008, 1.0), (2.0, 0.015, 3.0)]
 
 
 @pytest.mark.parametrize("noise", [0.0, NOISE_SIGMA], ids=["clean", "noisy"])

@@ -155,6 +155,12 @@ def default_parameters() -> cv2.aruco.DetectorParameters:
     p.cornerRefinementWinSize = 5
     p.cornerRefinementMaxIterations = 30
     p.cornerRefinementMinAccuracy = 0.01
+    if hasattr(p, "relativeCornerRefinmentWinSize"):  # OpenCV >= 4.9 (sic, OpenCV's spelling)
+        # The sub-pixel window is capped at this fraction of a module. OpenCV's 0.3 leaves
+        # a 3x3 window on a far marker and the corners drift ~0.7 px inward (blur rounds
+        # the corner); 0.5 halves that on rendered markers at 2 m (see
+        # tests/test_detect_pose_accuracy.py) and finds the same tags in the real photos.
+        p.relativeCornerRefinmentWinSize = 0.5
     return p
 
 
