@@ -186,7 +186,7 @@ def test_synthetic_run_writes_the_six_files_with_right_metrics(tmp_path: Path) -
 
 
 def test_events_are_on_disk_before_close(tmp_path: Path) -> None:
-    rec = _recorder(tmp_path, video=False)
+    rec = _recorder(tmp_path, video=False, figures=False)
     rec.sample(0.0, state="SEARCH", command=Command(0.0, 0.0, 0.5), detected=False)
     rec.event(0.1, "custom", value=1.5)
     lines = (tmp_path / "events.jsonl").read_text().splitlines()
@@ -246,7 +246,7 @@ def test_nan_telemetry_and_extras_become_null(tmp_path: Path) -> None:
 
 
 def test_close_is_idempotent_and_final(tmp_path: Path) -> None:
-    rec = _recorder(tmp_path, video=False)
+    rec = _recorder(tmp_path, video=False, figures=False)
     rec.sample(0.0, state="DONE", command=(0.0, 0.0), detected=True)
     first = rec.close(success=True, reason="ok")
     mtime = (tmp_path / "metrics.json").stat().st_mtime_ns
@@ -266,7 +266,7 @@ def test_a_new_run_clears_the_old_one(tmp_path: Path) -> None:
     assert (tmp_path / "overhead.png").is_file() and (tmp_path / "map.png").is_file()
     (tmp_path / "notes.txt").write_text("mine")
 
-    new = _recorder(tmp_path, video=False)
+    new = _recorder(tmp_path, video=False, figures=False)
     assert not (tmp_path / "overhead.png").exists()
     assert not (tmp_path / "map.png").exists()
     assert not (tmp_path / "metrics.json").exists()
@@ -276,16 +276,18 @@ def test_a_new_run_clears_the_old_one(tmp_path: Path) -> None:
 
 
 def test_no_frames_still_gives_a_playable_video(tmp_path: Path) -> None:
-    rec = _recorder(tmp_path)
+    rec = _recorder(tmp_path, figures=False)
     rec.sample(0.0, state="SEARCH", command=(0.0, 0.0))
     m = rec.close(success=False, reason="no camera")
     codec, frames = read_video(tmp_path / "video.mp4")
     assert codec == "h264" and len(frames) == 1
     assert m["video_frames"] == 1
+    assert not list(tmp_path.glob("*.png")), "figures=False still wrote figures"
+    assert sorted(m["files"]) == ["events.jsonl", "metrics.json", "video.mp4"]
 
 
 def test_bad_inputs_raise_markerservo_error(tmp_path: Path) -> None:
-    rec = _recorder(tmp_path, video=False)
+    rec = _recorder(tmp_path, video=False, figures=False)
     with pytest.raises(MarkerServoError, match="goal"):
         rec.set_scene_geometry(goal=(1.0,))
     with pytest.raises(MarkerServoError, match="obstacle"):
@@ -368,7 +370,7 @@ def test_hud_lines_text() -> None:
 
 
 def test_caller_state_events_are_not_duplicated(tmp_path: Path) -> None:
-    rec = _recorder(tmp_path, video=False)
+    rec = _recorder(tmp_path, video=False, figures=False)
     transition = {"t": 0.1, "from": "SEARCH", "to": "TRACK", "why": "marker 7 seen"}
     rec.sample(0.0, state="SEARCH", command=(0.0, 0.5))
     rec.event(0.1, "state", **transition)
@@ -379,7 +381,7 @@ def test_caller_state_events_are_not_duplicated(tmp_path: Path) -> None:
     states = [(e["to"], e.get("why")) for e in events if e["kind"] == "state"]
     assert states == [("SEARCH", None), ("TRACK", "marker 7 seen"), ("STOPPED", None)]
 
-    quiet = _recorder(tmp_path / "quiet", video=False, state_events=False)
+    quiet = _recorder(tmp_path / "quiet", video=False, state_events=False, figures=False)
     quiet.sample(0.0, state="SEARCH", command=(0.0, 0.5))
     quiet.sample(0.1, state="TRACK", command=(0.0, 0.5))
     quiet.close(success=False, reason="x")
@@ -387,3 +389,33 @@ def test_caller_state_events_are_not_duplicated(tmp_path: Path) -> None:
         json.loads(x)["kind"] for x in (tmp_path / "quiet/events.jsonl").read_text().splitlines()
     ]
     assert kinds == ["start", "end"]
+
+
+def test_failing_figure_hook_is_reported_and_the_rest_written(tmp_path: Path) -> None:
+    def broken(fig: Any, rec: RunRecorder) -> None:
+        raise RuntimeError("no map today")
+
+    rec = _recorder(tmp_path, video=False)
+    rec.add_figure("map.png", broken)
+    rec.sample(0.0, state="SEARCH", command=(0.0, 0.5))
+    with pytest.raises(RuntimeError, match="no map today"):
+        rec.close(success=False, reason="x")
+    m = _strict_json((tmp_path / "metrics.json").read_text())
+    assert "map.png" in m["report_errors"] and "map.png" not in m["files"]
+    assert (tmp_path / "errors.png").is_file()
+
+
+def test_second_ctrl_c_during_close_still_writes_metrics(tmp_path: Path) -> None:
+    def interrupted(fig: Any, rec: RunRecorder) -> None:
+        raise KeyboardInterrupt
+
+    rec = _recorder(tmp_path, video=False)
+    rec.add_figure("map.png", interrupted)
+    rec.add_image("later.png", np.zeros((4, 4, 3), np.uint8))
+    rec.sample(0.0, state="SEARCH", command=(0.0, 0.5))
+    with pytest.raises(KeyboardInterrupt):
+        rec.close(success=False, interrupted=True)
+    m = _strict_json((tmp_path / "metrics.json").read_text())
+    assert m["interrupted"] is True and "later.png" in m["report_errors"]
+    assert not (tmp_path / "later.png").exists()
+    assert json.loads((tmp_path / "events.jsonl").read_text().splitlines()[-1])["kind"] == "end"

@@ -82,6 +82,7 @@ class RunRecorder:
     caller that logs its own (e.g. a behaviour's ``Transition`` with its ``why``) writes
     ``event(tr.t, "state", **tr.to_dict())`` before the step's ``sample``: the recorder
     then sees no change and writes no duplicate (or pass ``state_events=False``).
+    ``figures=False`` skips the PNGs (batch sweeps); ``video=False`` the video.
     """
 
     def __init__(
@@ -99,6 +100,7 @@ class RunRecorder:
         heading_tolerance_rad: float | None = math.radians(10.0),
         t_start: float = 0.0,
         state_events: bool = True,
+        figures: bool = True,
     ) -> None:
         if not (math.isfinite(fps) and fps > 0):
             raise MarkerServoError(f"recorder frame rate must be positive, got {fps!r}")
@@ -120,6 +122,7 @@ class RunRecorder:
         self.heading_tolerance_rad = heading_tolerance_rad
         self.t_start = float(t_start)
         self.state_events = bool(state_events)
+        self.figures = bool(figures)
         self.samples: list[Sample] = []
         self.geometry = SceneGeometry()
         self._figure_hooks: dict[str, FigureHook] = {}
@@ -334,7 +337,9 @@ class RunRecorder:
         Idempotent: a second call returns the first call's metrics and writes nothing, so
         the normal path and a ``finally:`` can both call it. Every file is attempted even if
         one fails; the first failure is re-raised afterwards (not when ``interrupted``, so a
-        Ctrl-C is never masked) and listed under ``report_errors`` in the metrics.
+        Ctrl-C is never masked) and listed under ``report_errors`` in the metrics. A Ctrl-C
+        during ``close`` skips the remaining figures, still writes ``events.jsonl`` and
+        ``metrics.json``, then propagates.
         """
         if self._metrics is not None:
             return self._metrics
@@ -343,10 +348,18 @@ class RunRecorder:
         failures: list[tuple[str, BaseException]] = []
         written: list[str] = []
 
+        second_ctrl_c: list[KeyboardInterrupt] = []
+
         def attempt(name: str, fn: Callable[[], None]) -> None:
+            if second_ctrl_c:  # the user insists: skip the slow plots, still write metrics
+                failures.append((name, KeyboardInterrupt("skipped after a second Ctrl-C")))
+                return
             try:
                 fn()
                 written.append(name)
+            except KeyboardInterrupt as exc:
+                second_ctrl_c.append(exc)
+                failures.append((name, exc))
             except Exception as exc:
                 failures.append((name, exc))
 
@@ -359,34 +372,37 @@ class RunRecorder:
         title = f"{self.behavior} · {self.scene} · seed {self.seed}"
         t_goal = m["time_to_goal_s"]
         t_goal_abs = None if t_goal is None else float(t_goal) + self.t_start
-        attempt(
-            ERRORS,
-            lambda: self._save(
-                plots.errors_figure(
-                    s,
-                    title=title,
-                    distance_tolerance_m=self.distance_tolerance_m,
-                    heading_tolerance_rad=self.heading_tolerance_rad,
-                    time_to_goal_s=t_goal_abs,
-                ),
+        if self.figures:
+            attempt(
                 ERRORS,
-            ),
-        )
-        attempt(
-            COMMANDS,
-            lambda: self._save(
-                plots.commands_figure(
-                    s, title=title, limits=self.limits, time_to_goal_s=t_goal_abs
+                lambda: self._save(
+                    plots.errors_figure(
+                        s,
+                        title=title,
+                        distance_tolerance_m=self.distance_tolerance_m,
+                        heading_tolerance_rad=self.heading_tolerance_rad,
+                        time_to_goal_s=t_goal_abs,
+                    ),
+                    ERRORS,
                 ),
+            )
+            attempt(
                 COMMANDS,
-            ),
-        )
-        attempt(
-            TRAJECTORY,
-            lambda: self._save(plots.trajectory_figure(s, self.geometry, title=title), TRAJECTORY),
-        )
-        for name, hook in self._figure_hooks.items():
-            attempt(name, partial(self._run_hook, name, hook))
+                lambda: self._save(
+                    plots.commands_figure(
+                        s, title=title, limits=self.limits, time_to_goal_s=t_goal_abs
+                    ),
+                    COMMANDS,
+                ),
+            )
+            attempt(
+                TRAJECTORY,
+                lambda: self._save(
+                    plots.trajectory_figure(s, self.geometry, title=title), TRAJECTORY
+                ),
+            )
+            for name, hook in self._figure_hooks.items():
+                attempt(name, partial(self._run_hook, name, hook))
         for name, img in self._images.items():
             attempt(name, partial(self._write_image, name, img))
         self.event(
@@ -408,6 +424,8 @@ class RunRecorder:
         text = json.dumps(safe, indent=2, allow_nan=False)
         (self.out_dir / METRICS).write_text(text + "\n", encoding="utf-8")
         self._metrics = safe
+        if second_ctrl_c:
+            raise second_ctrl_c[0]
         if failures:
             name, exc = failures[0]
             if interrupted:
