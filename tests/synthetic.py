@@ -104,14 +104,27 @@ def render(
         )
         T = m.T_cam_marker
         H = K_fine @ np.column_stack([T[:3, 0], T[:3, 1], T[:3, 3]]) @ A
-        size = (w * s, h * s)
+        # Warp only the bitmap's bounding box (much faster than the whole fine image).
+        edge = np.array(
+            [[-0.5, -0.5, 1], [n - 0.5, -0.5, 1], [n - 0.5, n - 0.5, 1], [-0.5, n - 0.5, 1]]
+        )
+        q = (H @ edge.T).T
+        if np.any(q[:, 2] <= 0):
+            continue  # (partly) behind the camera: not drawn
+        q = q[:, :2] / q[:, 2:]
+        x0, y0 = np.maximum(np.floor(q.min(axis=0)).astype(int) - 2, 0)
+        x1, y1 = np.minimum(np.ceil(q.max(axis=0)).astype(int) + 2, [w * s, h * s])
+        if x1 <= x0 or y1 <= y0:
+            continue
+        Hr = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]]) @ H
+        roi = (int(x1 - x0), int(y1 - y0))
         warped = cv2.warpPerspective(
-            bmp.astype(np.float32), H, size, flags=cv2.INTER_LINEAR, borderValue=0.0
+            bmp.astype(np.float32), Hr, roi, flags=cv2.INTER_LINEAR, borderValue=0.0
         )
         mask = cv2.warpPerspective(
-            np.ones_like(bmp, dtype=np.float32), H, size, flags=cv2.INTER_LINEAR, borderValue=0.0
+            np.ones_like(bmp, dtype=np.float32), Hr, roi, flags=cv2.INTER_LINEAR, borderValue=0.0
         )
-        img = img * (1.0 - mask) + warped
+        img[y0:y1, x0:x1] = img[y0:y1, x0:x1] * (1.0 - mask) + warped
     small = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
     if noise_sigma > 0:
         small = small + np.random.default_rng(seed).normal(0.0, noise_sigma, small.shape)

@@ -157,3 +157,17 @@ def test_an_exactly_square_image_gets_a_finite_pose() -> None:
     assert np.all(np.isfinite(p.T_cam_marker))
     assert p.reprojection_error_px < 1e-3
     assert p.T_cam_marker[2, 3] == pytest.approx(500 * 0.1 / 49.16, rel=0.01)
+
+
+@pytest.mark.parametrize("z", [0.5, 1.0, 2.0])
+def test_the_renderer_puts_the_black_edge_where_the_projection_says(z: float) -> None:
+    """Ground truth check: the box-filtered white->black step across the marker's left
+    edge has the coverage the true (projected) edge position predicts, to 0.03 px."""
+    img, truth = render_one("DICT_5X5_250", 7, 0.10, pose_facing(0.0123, 0.0071, z))
+    u_edge = truth[0, 0]  # fronto-parallel: the left edge is the vertical line u = TL.u
+    module = (truth[3, 1] - truth[0, 1]) / 7
+    v = round(truth[0, 1] + module / 2)  # a row through the black top border module
+    j = round(u_edge)  # pixel j spans [j - 0.5, j + 0.5]; white fraction = u_edge - (j - 0.5)
+    white = (u_edge - (j - 0.5)) * 255.0
+    assert float(img[v, j]) == pytest.approx(white, abs=0.03 * 255 + 0.5)
+    assert img[v, j - 2] >= 254 and img[v, j + 2] <= 1
