@@ -12,7 +12,8 @@ Files (DESIGN.md, issue "The run directory"):
 The recorder is a shell around plain data: callers hand it numbers, images and strings,
 never simulator or behaviour objects. ``close`` is safe in a ``finally:`` after Ctrl-C.
 
->>> rec = RunRecorder("runs/chase-000", behavior="chase", scene="corridor", seed=0, fps=30)
+>>> rec = RunRecorder("runs/chase-000", behavior="chase", scene="corridor", seed=0,
+...                   fps=30)                             # doctest: +SKIP
 >>> try:                                                  # doctest: +SKIP
 ...     for step in loop:
 ...         rec.sample(t, state=s, command=(v, 0, w), telemetry=tel, detected=seen)
@@ -161,7 +162,11 @@ class RunRecorder:
             raise MarkerServoError(f"run {self.out_dir} is closed; start a new RunRecorder")
 
     def frame(self, t: float, image_bgr: NDArray[Any]) -> None:
-        """Append one (already annotated) video frame; ignored with ``video=False``."""
+        """Append one (already annotated, see :func:`.overlay.annotate`) video frame.
+
+        Frames play back at the constructor's ``fps`` (``t`` is not used for timing); the
+        call is a no-op with ``video=False``.
+        """
         self._check_open()
         self._last_frame_shape = (int(np.shape(image_bgr)[1]), int(np.shape(image_bgr)[0]))
         if self._video is not None:
