@@ -53,3 +53,36 @@ def test_chase_scene_stops_20cm_in_front_of_the_marker() -> None:
     assert d == pytest.approx(0.2, abs=0.06)
     assert abs(math.remainder(bearing, 2 * math.pi)) < math.radians(12)
     assert np.isfinite(cmd.v)
+
+
+def test_search_and_stop_in_the_sim_stop_resume_stop() -> None:
+    world = sim.World.from_scene("chase", seed=1)
+    cam = world.cameras["front"]
+    assert cam.T_base_cam is not None
+    perception = Perception(cam.model, Detector("DICT_5X5_250"), MarkerSizes(0.10), cam.T_base_cam)
+    b = make_behavior("search-and-stop")
+    limiter = Limiter(TURTLEBOT3_BURGER)
+    cmd = Command.stop()
+    hidden_at = shown_at = None
+    for k in range(int(30 / world.dt)):
+        so = world.step(cmd)
+        if "front" in so.images:
+            obs, _ = perception.observe(so.images["front"], so.stamps["front"], so.odometry)
+        else:
+            obs = Observation(so.time, (), so.odometry, cam.model, cam.T_base_cam, False)
+        cmd = limiter.apply(b.step(obs), world.dt)
+        stops = [e for e in b.transitions if e.to_state == "STOPPED"]
+        if hidden_at is None and stops and k > 10:
+            world.set_marker_visible(0, False)  # take the marker away
+            hidden_at = so.time
+        if hidden_at is not None and shown_at is None and so.time > hidden_at + 3.0:
+            world.set_marker_visible(0, True)  # back, but ~80° to the right of the view now
+            shown_at = so.time
+        if shown_at is not None and len(stops) >= 2:
+            break
+    moves = [(e.from_state, e.to_state) for e in b.transitions]
+    print("search-and-stop sim:", [(round(e.t, 2), e.to_state) for e in b.transitions])
+    assert moves[:3] == [("SEARCH", "STOPPED"), ("STOPPED", "SEARCH"), ("SEARCH", "STOPPED")]
+    # it had turned away, so it found the marker again after (most of) a full turn
+    assert b.transitions[2].t - b.transitions[1].t > 5.0
+    assert (b.state == "STOPPED" and cmd.w == pytest.approx(0.0, abs=1e-9)) or cmd.w < 0.5
