@@ -171,3 +171,22 @@ def test_camera_of_another_resolution_is_refused(
     cam.write_text(json.dumps(test_camera(320, 240, 250).to_dict()))
     assert main(["detect", str(shots / "b.png"), "--camera", str(cam), "-s", "0.1"]) == 1
     assert "320x240" in capsys.readouterr().err
+
+
+def test_a_video_without_a_video_extension_is_still_read(tmp_path: Path) -> None:
+    avi = tmp_path / "clip.avi"
+    vw = cv2.VideoWriter(str(avi), cv2.VideoWriter_fourcc(*"MJPG"), 5.0, (640, 480))
+    assert vw.isOpened()
+    for _ in range(3):
+        vw.write(cv2.cvtColor(render([Placed("DICT_5X5_250", 4, 0.1, T3)]), cv2.COLOR_GRAY2BGR))
+    vw.release()
+    clip = avi.rename(tmp_path / "clip.bin")  # a video under a name that says nothing
+    out = tmp_path / "o.jsonl"
+    assert main(["detect", str(clip), "--json", str(out)]) == 0
+    assert [[d["id"] for d in r["detections"]] for r in read_jsonl(out)] == [[4], [4], [4]]
+
+
+def test_a_webcam_that_is_not_there(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["detect", "97"]) == 1  # an all-digit SOURCE is a webcam index
+    err = capsys.readouterr().err
+    assert "webcam 97" in err and "no frame could be read" in err
