@@ -81,3 +81,28 @@ def test_poses_with_the_given_intrinsics(results: dict[str, list]) -> None:
             # the marker faces the camera: its z axis points back towards it
             assert p.T_cam_marker[:3, 2] @ p.tvec < 0, (name, p.id)
     assert float(np.median(errors)) < 0.5
+
+
+def test_detect_command_on_the_photos(real_data: Path, tmp_path: Path) -> None:
+    import json
+
+    from markerservo.cli import main
+
+    cam = tmp_path / "cam.json"
+    cam.write_text(json.dumps(camera_for("test_image_multiple_01.png").to_dict()))
+    photos = sorted(str(p) for p in (real_data / "apriltag").glob("test_image_multiple_*.png"))
+    out = tmp_path / "det.jsonl"
+    args = ["detect", *photos, "-d", "apriltag_36h11", "-c", str(cam), "-s", "0.065"]
+    try:
+        code = main([*args, "--json", str(out)])
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    assert code == 0
+    recs = [json.loads(line) for line in out.read_text().splitlines()]
+    assert len(recs) == 10
+    for r in recs:
+        name = Path(r["source"]).name
+        ids = {d["id"] for d in r["detections"]}
+        assert ids <= KNOWN_IDS and len(PRESENT[name] - ids) <= 1
+        for d in r["detections"]:
+            assert 0.1 < d["distance_m"] < 3.0 and len(d["tvec"]) == 3
