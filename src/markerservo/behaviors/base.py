@@ -12,8 +12,7 @@ import math
 import types
 import typing
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
-from typing import Any, ClassVar, Generic, TypeVar
+from typing import Any, ClassVar, Generic, NamedTuple, TypeVar
 
 import numpy as np
 
@@ -24,9 +23,8 @@ P = TypeVar("P")
 NAN = math.nan
 
 
-@dataclass(frozen=True)
-class Transition:
-    """A state change at time ``t`` (s) and why it happened."""
+class Transition(NamedTuple):
+    """A state change at time ``t`` (s) and why it happened; unpacks as (t, from, to, why)."""
 
     t: float
     from_state: str
