@@ -87,23 +87,32 @@ def ros_domain(domain_id: int | None = None) -> Iterator[dict[str, str]]:
 
 
 class NodeProcess:
-    """``python -m module args`` in the background; output kept in a temp file."""
+    """``python -m module args`` in the background; its output goes to a temp file.
+
+    The child appends (O_APPEND) and the test reads through its own handle, so reading
+    while the node runs never moves the child's write position.
+    """
 
     def __init__(self, module: str, args: Sequence[str], env: dict[str, str]) -> None:
         self.cmd = [sys.executable, "-m", module, *args]
         self.env = env
-        self._log = tempfile.TemporaryFile(mode="w+b")  # noqa: SIM115  # closed in __exit__
+        fd, name = tempfile.mkstemp(prefix="ros-node-", suffix=".log")
+        os.close(fd)
+        self.log_path = Path(name)
         self.proc: subprocess.Popen[bytes] | None = None
 
     def __enter__(self) -> NodeProcess:
-        self.proc = subprocess.Popen(
-            self.cmd, env=self.env, stdout=self._log, stderr=subprocess.STDOUT, cwd=ROOT
-        )
+        with self.log_path.open("ab") as log:  # the child keeps its own copy of the fd
+            self.proc = subprocess.Popen(
+                self.cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT
+            )
         return self
 
     def __exit__(self, *exc: object) -> None:
-        self.stop()
-        self._log.close()
+        try:
+            self.stop()
+        finally:
+            self.log_path.unlink(missing_ok=True)
 
     def alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
@@ -122,9 +131,10 @@ class NodeProcess:
         return self.proc.returncode
 
     def output(self) -> str:
-        self._log.flush()
-        self._log.seek(0)
-        return self._log.read().decode("utf-8", "replace")
+        try:
+            return self.log_path.read_text(errors="replace")
+        except FileNotFoundError:
+            return ""
 
 
 @dataclass

@@ -226,3 +226,11 @@ def test_declare_parameters_on_a_real_node() -> None:
         bad.destroy_node()
     finally:
         ctx.try_shutdown()
+
+
+def test_throttle_forgets_the_oldest_keys_beyond_its_bound() -> None:
+    th = Throttle(period=5.0, max_keys=2)
+    for key in ("a", "b", "c"):
+        assert th.check(key, 0.0) == 0
+    assert th.check("a", 1.0) == 0  # "a" was forgotten, so it is reported again
+    assert th.check("c", 1.0) is None

@@ -94,9 +94,10 @@ class DetectorNode(Node):
         )
 
     # --- logging ------------------------------------------------------------------------
-    def _error(self, key: str, text: str) -> None:
-        self.stats.record_error(key)
-        msg = self.throttle.message(key, text, time.monotonic())
+    def _error(self, kind: str, text: str) -> None:
+        """Count under ``kind``; throttle per distinct message (one cause, one message)."""
+        self.stats.record_error(kind)
+        msg = self.throttle.message(text, text, time.monotonic())
         if msg is not None:
             self.get_logger().error(msg)
 
@@ -112,7 +113,7 @@ class DetectorNode(Node):
             self.get_logger().info(
                 f"{'camera model' if first else 'camera model changed'}: {model.width}x"
                 f"{model.height} fx={model.fx:.1f} fy={model.fy:.1f} cx={model.cx:.1f} "
-                f"cy={model.cy:.1f} {model.model} dist={[round(d, 4) for d in model.dist]}"
+                f"cy={model.cy:.1f} {model.model} dist={[round(float(d), 4) for d in model.dist]}"
             )
 
     def on_image(self, msg: Image | CompressedImage) -> None:

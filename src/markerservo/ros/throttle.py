@@ -15,6 +15,7 @@ class Throttle:
     """``check(key, now)`` returns the number of repeats to report, or None to stay quiet."""
 
     period: float = 5.0
+    max_keys: int = 256  # keys are often message texts: forget the oldest beyond this
     _last: dict[str, float] = field(default_factory=dict)
     _suppressed: dict[str, int] = field(default_factory=dict)
 
@@ -23,7 +24,12 @@ class Throttle:
         if last is not None and now - last < self.period:
             self._suppressed[key] = self._suppressed.get(key, 0) + 1
             return None
-        self._last[key] = now
+        self._last.pop(key, None)
+        self._last[key] = now  # re-inserted: dict order is oldest report first
+        while len(self._last) > self.max_keys:
+            oldest = next(iter(self._last))
+            del self._last[oldest]
+            self._suppressed.pop(oldest, None)
         return self._suppressed.pop(key, 0)
 
     def message(self, key: str, text: str, now: float) -> str | None:

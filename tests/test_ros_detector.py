@@ -1,0 +1,260 @@
+"""The detector node over real DDS: a node subprocess, a test node publishing rendered images.
+
+Each test runs in its own ROS domain on loopback (tests/ros_helpers.py); every wait is a
+deadline loop around spin_once, and the node process is always stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pytest
+from ros_helpers import NodeProcess, TestNode, requires_ros, ros_domain
+from synthetic import Placed, pose_facing, render, test_camera
+
+from markerservo.pose import angle_between
+
+pytestmark = [pytest.mark.ros, requires_ros]
+
+NODE = "markerservo.ros.detector_node"
+WAIT = 15.0  # s; discovery plus the node's start-up, each wait bounded
+ARUCO = Placed("DICT_5X5_250", 7, 0.10, pose_facing(0.10, -0.05, 0.8, yaw=0.3))
+APRIL = Placed("DICT_APRILTAG_36h11", 3, 0.05, pose_facing(-0.15, 0.06, 0.6, pitch=-0.2))
+FRAME = "front_camera_optical_frame"
+
+
+def _msgs() -> Any:
+    from geometry_msgs.msg import PoseArray, PoseStamped
+    from sensor_msgs.msg import CameraInfo, CompressedImage, Image
+    from std_msgs.msg import String
+    from visualization_msgs.msg import MarkerArray
+
+    return PoseArray, PoseStamped, CameraInfo, CompressedImage, Image, String, MarkerArray
+
+
+def _position(pose: Any) -> np.ndarray:
+    return np.array([pose.position.x, pose.position.y, pose.position.z])
+
+
+def _assert_pose(pose: Any, truth: Placed, tol_m: float = 0.01, tol_deg: float = 3.0) -> None:
+    from markerservo.ros.convert import msg_to_pose
+
+    np.testing.assert_allclose(_position(pose), truth.T_cam_marker[:3, 3], atol=tol_m)
+    T = msg_to_pose(pose)
+    assert math.degrees(angle_between(T[:3, :3], truth.T_cam_marker[:3, :3])) < tol_deg
+
+
+def _fail(proc: NodeProcess, what: str) -> None:
+    pytest.fail(f"{what} within {WAIT} s; node output:\n{proc.output()[-3000:]}")
+
+
+def test_poses_markers_dock_and_annotated_image_under_a_namespace(tmp_path: Path) -> None:
+    from rclpy.qos import qos_profile_sensor_data
+
+    from markerservo.ros import convert
+
+    PoseArray, PoseStamped, CameraInfo, _Compressed, Image, String, MarkerArray = _msgs()
+    params = tmp_path / "detector.yaml"
+    params.write_text(
+        "/**/markerservo_detector:\n"
+        "  ros__parameters:\n"
+        "    dictionaries: [DICT_5X5_250, apriltag_36h11]\n"
+        "    marker_size: 0.05\n"
+        "    marker_sizes: '7=0.1'\n"
+        "    dock_marker_id: 7\n"
+        "    diagnostics_period: 0.5\n"
+    )
+    cam = test_camera()
+    rgb = cv2.cvtColor(render([ARUCO, APRIL], cam), cv2.COLOR_GRAY2RGB)
+    with (
+        ros_domain() as env,
+        NodeProcess(
+            NODE, ["--params-file", str(params), "--ros-args", "-r", "__ns:=/robot1"], env
+        ) as proc,
+        TestNode("probe", env) as tn,
+    ):
+        pub_img = tn.publisher(Image, "/robot1/camera/image_raw", qos_profile_sensor_data)
+        pub_info = tn.publisher(CameraInfo, "/robot1/camera/camera_info", qos_profile_sensor_data)
+        poses = tn.collect(PoseArray, "/robot1/markers/poses")
+        leak = tn.collect(PoseArray, "/markers/poses")  # outside the namespace: must stay empty
+        pose7 = tn.collect(PoseStamped, "/robot1/markers/pose_7")
+        pose3 = tn.collect(PoseStamped, "/robot1/markers/pose_apriltag_36h11_3")
+        dock = tn.collect(PoseStamped, "/robot1/detected_dock_pose")
+        vis = tn.collect(MarkerArray, "/robot1/markers/visualization")
+        annotated = tn.collect(Image, "/robot1/markers/image_annotated")
+        detections = tn.collect(String, "/robot1/markers/detections")
+        diag = tn.collect(String, "/robot1/markers/diagnostics")
+        stamp = [0.0]
+
+        def publish_frame() -> None:
+            stamp[0] += 0.1
+            header = convert.make_header(FRAME, 100.0 + stamp[0])
+            pub_info.publish(convert.model_to_camera_info(cam, header))
+            pub_img.publish(convert.numpy_to_image(rgb, "rgb8", header))
+
+        def everything() -> bool:
+            processed = any(json.loads(m.data)["frames_processed"] > 0 for m in diag.messages)
+            return all(
+                c.messages for c in (poses, pose7, pose3, dock, vis, annotated, detections)
+            ) and (processed)
+
+        if not tn.spin_until(everything, WAIT, step=publish_frame, alive=proc.alive):
+            _fail(proc, "not every output arrived")
+
+        arr = poses.messages[-1]
+        assert arr.header.frame_id == FRAME and len(arr.poses) == 2
+        _assert_pose(arr.poses[0], ARUCO)
+        _assert_pose(arr.poses[1], APRIL)
+        _assert_pose(pose7.messages[-1].pose, ARUCO)
+        _assert_pose(pose3.messages[-1].pose, APRIL)
+        assert pose7.messages[-1].header.frame_id == FRAME
+        # The dock pose sits on marker 7 with x pointing into its face.
+        d = dock.messages[-1]
+        T_dock = convert.msg_to_pose(d.pose)
+        np.testing.assert_allclose(T_dock[:3, 3], ARUCO.T_cam_marker[:3, 3], atol=0.01)
+        np.testing.assert_allclose(T_dock[:3, 0], -ARUCO.T_cam_marker[:3, 2], atol=0.05)
+        # RViz markers: DELETEALL, then cube + label per marker, in the camera frame.
+        ma = vis.messages[-1]
+        assert len(ma.markers) == 5 and ma.markers[1].header.frame_id == FRAME
+        assert sorted(m.text for m in ma.markers if m.text) == ["3", "7"]
+        ann = annotated.messages[-1]
+        img, _ = convert.image_to_numpy(ann)
+        assert ann.encoding == "bgr8" and img.shape == rgb.shape
+        assert np.any(img[:, :, 1].astype(int) - img[:, :, 0] > 100)  # green outlines drawn
+        js = json.loads(detections.messages[-1].data)
+        assert [m["frame"] for m in js["markers"]] == ["marker_7", "marker_apriltag_36h11_3"]
+        assert not leak.messages
+        assert proc.alive()
+
+
+def test_malformed_images_are_logged_and_the_node_keeps_answering() -> None:
+    from rclpy.qos import qos_profile_sensor_data
+
+    from markerservo.ros import convert
+
+    PoseArray, _PS, CameraInfo, _Compressed, Image, String, _MA = _msgs()
+    cam = test_camera()
+    gray = render([ARUCO], cam)
+    args = ["--ros-args", "-p", "marker_size:=0.1", "-p", "diagnostics_period:=0.5"]
+    with ros_domain() as env, NodeProcess(NODE, args, env) as proc, TestNode("probe", env) as tn:
+        pub_img = tn.publisher(Image, "/camera/image_raw", qos_profile_sensor_data)
+        pub_info = tn.publisher(CameraInfo, "/camera/camera_info", qos_profile_sensor_data)
+        poses = tn.collect(PoseArray, "/markers/poses")
+        diag = tn.collect(String, "/markers/diagnostics")
+
+        def send(sec: float, frame: str = FRAME, mangle: str = "") -> None:
+            header = convert.make_header(frame, sec)
+            pub_info.publish(convert.model_to_camera_info(cam, header))
+            msg = convert.numpy_to_image(gray, "mono8", header)
+            if mangle == "step":
+                msg.step = msg.width - 1
+            elif mangle == "truncated":
+                msg.data = msg.data[: len(msg.data) // 2]
+            pub_img.publish(msg)
+
+        def answered(sec: float) -> bool:
+            return any(convert.stamp_to_seconds(m.header.stamp) == sec for m in poses.messages)
+
+        # Discovery: keep sending bad-then-good pairs until the good ones are answered.
+        t = [1.0]
+
+        def pair() -> None:
+            t[0] += 1.0
+            send(t[0], mangle="step")
+            send(t[0] + 0.5)
+
+        if not tn.spin_until(lambda: poses.messages, WAIT, step=pair, alive=proc.alive):
+            _fail(proc, "no PoseArray after bad+good image pairs")
+
+        def errors(kind: str) -> int:
+            return sum(json.loads(m.data)["errors"].get(kind, 0) for m in diag.messages)
+
+        # Connected. Best effort may drop a sample, so each malformed image (followed by a
+        # good one) is re-sent until the node logged its error and answered the good one.
+        for k, (frame, mangle, expected) in enumerate(
+            (
+                ("", "", "header.frame_id is empty"),
+                (FRAME, "truncated", "is truncated"),
+                (FRAME, "step", "smaller than one row"),
+            ),
+            start=1,
+        ):
+            _bad_then_good(tn, proc, send, answered, 1000.0 * k, frame, mangle, expected)
+            assert len(poses.messages[-1].poses) == 1
+            _assert_pose(poses.messages[-1].poses[0], ARUCO)
+        if not tn.spin_until(
+            lambda: errors("bad_image") >= 2 and errors("no_frame_id") >= 1, WAIT, alive=proc.alive
+        ):
+            _fail(proc, "diagnostics did not count the malformed images")
+        assert proc.alive()
+        assert proc.stop() == 0  # a clean shutdown on SIGINT
+        log = proc.output()
+        assert "image step 639 is smaller than one row" in log
+        assert "Traceback" not in log
+
+
+def _bad_then_good(
+    tn: TestNode,
+    proc: NodeProcess,
+    send: Any,
+    answered: Any,
+    base: float,
+    frame: str,
+    mangle: str,
+    expected: str,
+) -> None:
+    """Send malformed-then-good pairs until ``expected`` is logged and a good one answered."""
+    sent: list[float] = []
+
+    def pair() -> None:
+        bad = base + len(sent)
+        send(bad, frame, mangle)
+        send(bad + 0.5)
+        sent.append(bad)
+
+    def seen() -> bool:
+        return expected in proc.output() and any(answered(b + 0.5) for b in sent)
+
+    if not tn.spin_until(seen, WAIT, step=pair, period=0.3, alive=proc.alive):
+        _fail(proc, f"no '{expected}' error or no answer to the good image after it")
+    assert not any(answered(b) for b in sent)  # the malformed ones were skipped
+
+
+def test_compressed_input_with_a_camera_file(tmp_path: Path) -> None:
+    from rclpy.qos import qos_profile_sensor_data
+
+    from markerservo.ros import convert
+
+    PoseArray, _PS, _CI, CompressedImage, _Image, _String, _MA = _msgs()
+    cam = test_camera()
+    cam_file = tmp_path / "camera.yaml"
+    cam.save(cam_file)
+    bgr = cv2.cvtColor(render([ARUCO], cam), cv2.COLOR_GRAY2BGR)
+    args = [
+        "--ros-args",
+        "-p",
+        "compressed:=true",
+        "-p",
+        f"camera_file:={cam_file}",
+        "-p",
+        "marker_size:=0.1",
+        "-p",
+        "image_topic:=front/image_raw",
+    ]
+    with ros_domain() as env, NodeProcess(NODE, args, env) as proc, TestNode("probe", env) as tn:
+        pub = tn.publisher(CompressedImage, "/front/image_raw/compressed", qos_profile_sensor_data)
+        poses = tn.collect(PoseArray, "/markers/poses")
+
+        def send() -> None:
+            pub.publish(convert.numpy_to_compressed(bgr, "png", convert.make_header(FRAME, 5.0)))
+
+        if not tn.spin_until(lambda: poses.messages, WAIT, step=send, alive=proc.alive):
+            _fail(proc, "no PoseArray for a CompressedImage")
+        arr = poses.messages[-1]
+        assert arr.header.frame_id == FRAME and len(arr.poses) == 1
+        _assert_pose(arr.poses[0], ARUCO)
