@@ -23,7 +23,7 @@ err_console = Console(stderr=True, highlight=False, soft_wrap=True)
 
 def _register() -> None:
     # Imported here so that `markerservo --help` stays fast and one broken group is obvious.
-    from markerservo.cli import camera, detect, markers, plan, ros, sim
+    from markerservo.cli import camera, detect, markers, plan, ros, sim, simrun
 
     app.add_typer(camera.app, name="camera")
     app.add_typer(markers.app, name="markers")
@@ -32,6 +32,7 @@ def _register() -> None:
     detect.register(app)
     plan.register(app)
     sim.register(app)
+    simrun.register(sim.app, app)
 
 
 _register()

@@ -1,0 +1,141 @@
+"""``markerservo sim BEHAVIOUR`` and ``markerservo demo``: closed-loop runs with a report."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+from markerservo.errors import MarkerServoError
+
+console = Console(stderr=True, highlight=False)
+
+# The built-in scene that reproduces each behaviour's seed set-up.
+DEFAULT_SCENES: dict[str, str] = {
+    "search-and-stop": "search",
+    "chase": "chase",
+    "pick-and-follow": "robomaster_pick",
+}
+DEMO_DIR = Path("runs/demo")
+
+
+def parse_params(items: list[str] | None) -> dict[str, Any]:
+    """``--param k=v`` pairs; values stay strings, the behaviour coerces them to its types."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise MarkerServoError(f"--param takes NAME=VALUE, got {item!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def run_and_report(
+    behavior: str,
+    scene: str | None,
+    seed: int,
+    duration: float,
+    out: Path,
+    video: bool,
+    realtime: bool,
+    params: dict[str, Any],
+    full_duration: bool,
+) -> dict[str, Any]:
+    from markerservo.runner import RunConfig, run
+
+    cfg = RunConfig(
+        behavior=behavior,
+        scene=scene or DEFAULT_SCENES.get(behavior, "chase"),
+        seed=seed,
+        duration=duration,
+        out_dir=out,
+        video=video,
+        realtime=realtime,
+        params=params,
+        settle_s=None if full_duration else 2.0,
+    )
+    columns = (
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed:5.1f}/{task.total:.0f} s sim"),
+        TextColumn("{task.fields[state]}"),
+        TimeElapsedColumn(),
+    )
+    with Progress(*columns, console=console, transient=False) as bar:
+        task = bar.add_task(f"{behavior} in {cfg.scene}", total=duration, state="")
+        result = run(cfg, progress=lambda t, s: bar.update(task, completed=t, state=s))
+        bar.update(task, completed=min(duration, result.metrics.get("sim_time_s", duration)))
+    m = result.metrics
+    verdict = "[green]success[/]" if m.get("success") else "[red]no success[/]"
+    if result.interrupted:
+        verdict = "[yellow]interrupted[/]"
+    console.print(f"{verdict}: {m.get('reason', '')}", markup=True)
+    ttg = m.get("time_to_goal_s")
+    console.print(
+        f"time to goal {ttg:.1f} s" if isinstance(ttg, float) else "time to goal: not reached",
+        f"| final errors (true) {m.get('true_final_distance_error_m') or float('nan'):+.3f} m,"
+        f" {m.get('true_final_heading_error_deg') or float('nan'):+.1f}°"
+        f" | {m.get('real_time_factor', 0):.1f}x real time",
+    )
+    console.print(f"run directory: {out}/ ({', '.join(m.get('files', []))})")
+    return m
+
+
+def _make_command(behavior: str) -> Any:
+    def command(
+        scene: Annotated[
+            str | None, typer.Option(help="Built-in scene name or a scene YAML file.")
+        ] = None,
+        seed: Annotated[int, typer.Option(help="Random seed (same seed, same run).")] = 0,
+        duration: Annotated[float, typer.Option(help="Simulated seconds at most.")] = 60.0,
+        out: Annotated[
+            Path | None, typer.Option(help="Run directory (default runs/BEHAVIOUR).")
+        ] = None,
+        no_video: Annotated[
+            bool, typer.Option("--no-video", help="Skip video.mp4 (faster).")
+        ] = False,
+        realtime: Annotated[
+            bool, typer.Option(help="Pace the simulation to the wall clock.")
+        ] = False,
+        full_duration: Annotated[
+            bool, typer.Option(help="Keep running after the goal (default: stop 2 s after it).")
+        ] = False,
+        param: Annotated[
+            list[str] | None, typer.Option("--param", "-p", help="Behaviour parameter NAME=VALUE.")
+        ] = None,
+        json_out: Annotated[
+            bool, typer.Option("--json", help="Print metrics.json to stdout.")
+        ] = False,
+    ) -> None:
+        target = out or Path("runs") / behavior
+        m = run_and_report(
+            behavior, scene, seed, duration, target, not no_video, realtime,
+            parse_params(param), full_duration,
+        )  # fmt: skip
+        if json_out:
+            typer.echo(json.dumps(m, indent=2))
+        if not m.get("success"):
+            raise typer.Exit(3 if m.get("interrupted") else 2)
+
+    command.__doc__ = f"Run the {behavior!r} behaviour in the simulator and write a run directory."
+    return command
+
+
+def register(sim_app: typer.Typer, root: typer.Typer) -> None:
+    """``sim search-and-stop | chase | pick-and-follow`` and the root ``demo``."""
+    for name in DEFAULT_SCENES:
+        sim_app.command(name)(_make_command(name))
+
+    @root.command("demo")
+    def demo(
+        no_video: Annotated[bool, typer.Option("--no-video", help="Skip video.mp4.")] = False,
+        seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    ) -> None:
+        """The main job: a simulated TurtleBot3 finds and chases a marker (runs/demo/)."""
+        m = run_and_report("chase", "chase", seed, 60.0, DEMO_DIR, not no_video, False, {}, False)
+        if not m.get("success"):
+            raise typer.Exit(2)

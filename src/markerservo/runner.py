@@ -1,0 +1,243 @@
+"""Closed loop in the simulator: world -> rendered image -> perception -> behaviour -> limits.
+
+This is a shell around the pure core (DESIGN.md): it owns the clock, the recorder and
+Ctrl-C. The behaviour sees only what a robot would (images, odometry), never ground truth;
+ground truth goes to the recorder for the top-view plot and the ``true_*`` metrics.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from markerservo.behaviors import Behavior, make_behavior
+from markerservo.control.limits import Limiter, RobotLimits, limits_for
+from markerservo.errors import MarkerServoError
+from markerservo.markers import Detector
+from markerservo.messages import Command, Observation
+from markerservo.perception import Perception
+from markerservo.pose import MarkerSizes, inv, rot_z, se3
+from markerservo.report.overlay import annotate
+from markerservo.report.recorder import RunRecorder
+from markerservo.sim.world import World
+
+# The seed-000 stop thresholds the true final errors are judged against.
+DISTANCE_TOLERANCE_M = 0.05
+HEADING_TOLERANCE_RAD = math.radians(10.0)
+
+
+@dataclass
+class RunConfig:
+    """One simulated run: which behaviour, where, how long, and where the report goes."""
+
+    behavior: str = "chase"
+    scene: str = "chase"
+    seed: int = 0
+    duration: float = 60.0
+    out_dir: Path | None = Path("runs/latest")
+    video: bool = True
+    realtime: bool = False
+    params: dict[str, Any] = field(default_factory=dict)
+    scene_overrides: dict[str, Any] | None = None
+    # End the run once the behaviour has held a goal state this long (None: run the full
+    # duration, e.g. to watch a moving marker being followed).
+    settle_s: float | None = 2.0
+
+
+GOAL_STATES = frozenset({"STOPPED", "DONE"})
+
+
+@dataclass
+class RunResult:
+    metrics: dict[str, Any]
+    out_dir: Path | None
+    interrupted: bool = False
+
+
+ProgressFn = Callable[[float, str], None]
+
+
+def _perception_for(world: World, camera: str) -> Perception:
+    """The robot's perception: its camera and the marker sizes the user printed."""
+    cam = world.cameras[camera]
+    if cam.T_base_cam is None:
+        raise MarkerServoError(f"camera {camera!r} is not on the robot; pick an onboard camera")
+    markers = world.scene.markers
+    dictionaries = sorted({m.dictionary for m in markers}) or ["DICT_5X5_250"]
+    sizes = MarkerSizes(
+        default=markers[0].size if markers else 0.1, by_id={m.id: m.size for m in markers}
+    )
+    return Perception(cam.model, Detector(dictionaries), sizes, np.asarray(cam.T_base_cam))
+
+
+def _true_errors(world: World, target_id: int | None, d_desired: float) -> tuple[float, float]:
+    """Ground-truth chase errors (e_d, e_theta) of the controlled robot to ``target_id``."""
+    if target_id is None:
+        return math.nan, math.nan
+    truth = world.truth()
+    T_wm = truth.marker_poses.get(target_id)
+    if T_wm is None:
+        return math.nan, math.nan
+    r = truth.robots[world.controlled]
+    # Same frame as the law: the marker in base_link (seed 000 eqs. (2)-(3) in general form).
+    T_wb = se3(rot_z(r.theta), [r.x, r.y, 0.0])
+    p = (inv(T_wb) @ T_wm)[:3, 3]
+    x_r, y_r = float(p[0]), float(p[1])
+    return x_r - d_desired, math.atan2(y_r, x_r)
+
+
+def _limits_dict(lim: RobotLimits) -> dict[str, float]:
+    return {"v_max": lim.v_max, "vy_max": lim.vy_max, "w_max": lim.w_max}
+
+
+def _geometry(world: World, rec: RunRecorder) -> None:
+    markers = []
+    for mid, T in world.marker_poses().items():
+        # the printed face looks along the marker's +z axis
+        n = T[:3, 2]
+        markers.append((mid, float(T[0, 3]), float(T[1, 3]), math.atan2(n[1], n[0])))
+    obstacles = [
+        (b.center[0] - b.size[0] / 2, b.center[1] - b.size[1] / 2,
+         b.center[0] + b.size[0] / 2, b.center[1] + b.size[1] / 2)
+        for b in [*world.scene.obstacles, *world.scene.objects]
+    ]  # fmt: skip
+    rec.set_scene_geometry(markers=markers, obstacles=obstacles)
+
+
+def run(
+    config: RunConfig,
+    progress: ProgressFn | None = None,
+    behavior: Behavior[Any] | None = None,
+    world: World | None = None,
+) -> RunResult:
+    """Run one behaviour in the simulator until it ends or ``duration`` runs out.
+
+    Ctrl-C stops the robot and still writes a complete run directory (then re-raises
+    nothing: the result says ``interrupted``).
+    """
+    if not (math.isfinite(config.duration) and config.duration > 0):
+        raise MarkerServoError(
+            f"duration must be a positive number of seconds, got {config.duration}"
+        )
+    world = world or World.from_scene(
+        config.scene, seed=config.seed, realtime=config.realtime, overrides=config.scene_overrides
+    )
+    camera_name = world.primary_camera
+    perception = _perception_for(world, camera_name)
+    bhv = behavior or make_behavior(config.behavior, **config.params)
+    robot_type = world.robot(world.controlled).spec.type
+    limiter = Limiter(limits_for(robot_type))
+    d_desired = float(getattr(bhv.params, "d_desired", 0.0) or 0.0)
+    rec = None
+    if config.out_dir is not None:
+        rec = RunRecorder(
+            config.out_dir,
+            behavior=bhv.name,
+            scene=str(config.scene),
+            seed=config.seed,
+            fps=1.0 / world.dt,
+            video=config.video,
+            limits=_limits_dict(limiter.limits),
+            state_events=False,
+        )
+        _geometry(world, rec)
+    cmd = Command.stop()
+    interrupted = False
+    wall0 = time.monotonic()
+    frames = detected = 0
+    goal_since = math.nan
+    try:
+        while world.time < config.duration - 1e-9 and not bhv.done:
+            if bhv.state in GOAL_STATES:
+                goal_since = world.time if math.isnan(goal_since) else goal_since
+                if config.settle_s is not None and world.time - goal_since >= config.settle_s:
+                    break
+            else:
+                goal_since = math.nan
+            sim = world.step(cmd)
+            image = sim.images.get(camera_name)
+            percept = None
+            if image is not None:
+                percept = perception.perceive(
+                    image, sim.stamps.get(camera_name, sim.time), sim.odometry
+                )
+                obs = percept.observation
+                frames += 1
+                detected += bool(obs.markers)
+            else:
+                obs = Observation(
+                    t=sim.time, odometry=sim.odometry, camera=perception.camera,
+                    T_base_cam=perception.T_base_cam, image_seen=False,
+                )  # fmt: skip
+            raw = bhv.step(Observation(
+                t=sim.time, markers=obs.markers, odometry=obs.odometry, camera=obs.camera,
+                T_base_cam=obs.T_base_cam, image_seen=obs.image_seen,
+            ))  # fmt: skip
+            cmd = limiter.apply(raw, world.dt)
+            tel = bhv.telemetry()
+            if rec is not None:
+                for tr in bhv.pop_events():
+                    rec.event(tr.t, "state", **tr.to_dict())
+                r = world.truth().robots[world.controlled]
+                rec.sample(
+                    sim.time, state=bhv.state, command=cmd, telemetry=tel,
+                    detected=bool(obs.markers), robot_pose=(r.x, r.y, r.theta),
+                    odometry_pose=(sim.odometry.x, sim.odometry.y, sim.odometry.theta),
+                )  # fmt: skip
+                if percept is not None and image is not None and config.video:
+                    tid = tel.get("target_id", math.nan)
+                    rec.frame(sim.time, annotate(
+                        image, percept.detections, percept.poses, perception.camera,
+                        state=bhv.state, command=cmd, telemetry=tel, t=sim.time,
+                        highlight=int(tid) if math.isfinite(tid) else None,
+                    ))  # fmt: skip
+            if progress is not None:
+                progress(sim.time, bhv.state)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        # The robot is never left moving: one zero command closes every run.
+        world.step(Command.stop())
+    tel = bhv.telemetry()
+    tid = tel.get("target_id", math.nan)
+    e_d, e_th = _true_errors(world, int(tid) if math.isfinite(tid) else None, d_desired)
+    extra: dict[str, Any] = {
+        "state": bhv.state,
+        "true_final_distance_error_m": e_d,
+        "true_final_heading_error_deg": math.degrees(e_th) if math.isfinite(e_th) else None,
+        "collisions": int(sum(world.truth().collisions.values())),
+        "real_time_factor": world.time / max(time.monotonic() - wall0, 1e-9),
+        "camera_frames": frames,
+        "camera_detection_rate": detected / frames if frames else 0.0,
+    }
+    at_goal = bhv.state in GOAL_STATES
+    success = (bool(bhv.success) or (not bhv.done and at_goal)) and not interrupted
+    if bhv.reason:
+        reason = bhv.reason
+    elif at_goal:
+        reason = f"holding {bhv.state} at {world.time:.1f} s"
+    else:
+        reason = f"time limit of {config.duration:g} s reached in state {bhv.state}"
+    if rec is not None:
+        metrics = rec.close(
+            success=success, reason=reason, extra_metrics=extra, interrupted=interrupted
+        )
+    else:
+        metrics = {
+            "behavior": bhv.name,
+            "success": success,
+            "reason": reason,
+            "sim_time_s": world.time,
+            **extra,
+        }
+    return RunResult(metrics, config.out_dir, interrupted)
+
+
+def summarize_params(params: Mapping[str, Any]) -> str:
+    return ", ".join(f"{k}={v}" for k, v in params.items()) or "defaults"
