@@ -161,6 +161,10 @@ def default_parameters() -> cv2.aruco.DetectorParameters:
         # the corner); 0.5 halves that on rendered markers at 2 m (see
         # tests/test_detect_pose_accuracy.py) and finds the same tags in the real photos.
         p.relativeCornerRefinmentWinSize = 0.5
+    # Bits are read from the marker warped to this many pixels per cell. OpenCV's 4 aliases
+    # small, blurred tags: with 6 the real AprilTag photos give 48/48 known tags (47 with 4),
+    # no false ids, for ~4 % more time.
+    p.perspectiveRemovePixelPerCell = 6
     return p
 
 
