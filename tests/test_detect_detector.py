@@ -50,6 +50,8 @@ def test_color_orders_and_uint16_give_the_same_corners(
         "gray3d": (gray[:, :, None], "gray"),
         "uint16": (gray.astype(np.uint16) * 257, "gray"),
         "uint16bgr": (bgr.astype(np.uint16) * 257, "bgr"),
+        "uint16_12bit": (gray.astype(np.uint16) * 16, "gray"),  # 12-bit sensor data
+        "uint16_10bit": (gray.astype(np.uint16) * 4, "gray"),
     }
     for name, (img, color) in variants.items():
         (d,) = det.detect(img, color)  # type: ignore[arg-type]

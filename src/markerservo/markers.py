@@ -175,7 +175,10 @@ def to_gray(image: NDArray[Any], color: ColorOrder = "bgr") -> NDArray[np.uint8]
     if image.size == 0:
         raise MarkerServoError("image is empty")
     if image.dtype == np.uint16:
-        image = (image >> 8).astype(np.uint8)
+        # Keep the top 8 bits the data actually uses: a 16-bit PNG (max 65535) shifts by 8,
+        # 12-bit sensor data in uint16 (max 4095) by 4; a fixed >> 8 would leave it 0..15.
+        shift = max(0, int(image.max()).bit_length() - 8)
+        image = (image >> shift).astype(np.uint8)
     elif image.dtype != np.uint8:
         raise MarkerServoError(f"image dtype must be uint8 or uint16, got {image.dtype}")
     if image.ndim == 2:
