@@ -8,13 +8,15 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
 import pytest
-from ros_helpers import NodeProcess, TestNode, requires_ros, ros_domain
+from ros_helpers import NodeProcess, TestNode, requires_ros, ros_domain, ros_env
 from synthetic import Placed, pose_facing, render, test_camera
 
 from markerservo.pose import angle_between
@@ -225,7 +227,7 @@ def _bad_then_good(
     assert not any(answered(b) for b in sent)  # the malformed ones were skipped
 
 
-def test_compressed_input_with_a_camera_file(tmp_path: Path) -> None:
+def test_cli_compressed_input_with_a_camera_file(tmp_path: Path) -> None:
     from rclpy.qos import qos_profile_sensor_data
 
     from markerservo.ros import convert
@@ -235,7 +237,9 @@ def test_compressed_input_with_a_camera_file(tmp_path: Path) -> None:
     cam_file = tmp_path / "camera.yaml"
     cam.save(cam_file)
     bgr = cv2.cvtColor(render([ARUCO], cam), cv2.COLOR_GRAY2BGR)
-    args = [
+    args = [  # through the CLI: unknown options pass to rclpy.init
+        "ros",
+        "detector",
         "--ros-args",
         "-p",
         "compressed:=true",
@@ -246,7 +250,11 @@ def test_compressed_input_with_a_camera_file(tmp_path: Path) -> None:
         "-p",
         "image_topic:=front/image_raw",
     ]
-    with ros_domain() as env, NodeProcess(NODE, args, env) as proc, TestNode("probe", env) as tn:
+    with (
+        ros_domain() as env,
+        NodeProcess("markerservo", args, env) as proc,
+        TestNode("probe", env) as tn,
+    ):
         pub = tn.publisher(CompressedImage, "/front/image_raw/compressed", qos_profile_sensor_data)
         poses = tn.collect(PoseArray, "/markers/poses")
 
@@ -258,3 +266,24 @@ def test_compressed_input_with_a_camera_file(tmp_path: Path) -> None:
         arr = poses.messages[-1]
         assert arr.header.frame_id == FRAME and len(arr.poses) == 1
         _assert_pose(arr.poses[0], ARUCO)
+
+
+def test_cli_reports_user_errors_in_one_line(tmp_path: Path) -> None:
+    missing = tmp_path / "missing.yaml"
+    run = subprocess.run(
+        [sys.executable, "-m", "markerservo", "ros", "detector", "--params-file", str(missing)],
+        env=ros_env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert run.returncode == 1
+    assert f"params file {missing} does not exist" in run.stderr
+    bad = subprocess.run(
+        [sys.executable, "-m", NODE, "--ros-args", "-p", "marker_size:=1"],
+        env=ros_env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert bad.returncode == 1 and "write 1.0, not 1" in bad.stderr

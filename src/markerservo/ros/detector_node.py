@@ -197,10 +197,29 @@ def run(argv: Sequence[str] | None = None, params_file: str | None = None) -> in
     return 0
 
 
+def usage() -> str:
+    """``--help`` text: how to run and every parameter with its default."""
+    rows = params.help_table(DetectorConfig)
+    width = max(len(r[0]) for r in rows)
+    lines = [
+        "usage: python -m markerservo.ros.detector_node [--params-file F] [--ros-args ...]",
+        "",
+        f"ROS 2 node {NODE_NAME}; parameters (-p name:=value or a params YAML under",
+        f"'/**/{NODE_NAME}: ros__parameters:'):",
+    ]
+    lines += [f"  {n:<{width}}  {t:<8} {d:<22} {h}" for n, t, d, h in rows]
+    return "\n".join(lines)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m markerservo.ros.detector_node``: a user error is one line and exit 1."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    head = args[: args.index("--ros-args")] if "--ros-args" in args else args
+    if "-h" in head or "--help" in head:
+        print(usage())
+        return 0
     try:
-        return run(argv)
+        return run(args)
     except MarkerServoError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

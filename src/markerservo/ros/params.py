@@ -176,7 +176,27 @@ def declare(node: Any, cls: type[C]) -> C:
         elif kind == "array":
             value = list(value)
         values[f.name] = value
+    _warn_unknown_overrides(node, cls)
     return from_mapping(cls, values)
+
+
+# Parameters every rclpy node has, never a typo.
+_BUILTIN_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service", "qos_overrides"})
+
+
+def _warn_unknown_overrides(node: Any, cls: type[Any]) -> None:
+    """rclpy silently ignores overrides nobody declares; say so, as a typo is likely."""
+    overrides = getattr(node, "_parameter_overrides", None)  # rclpy keeps them here
+    if not isinstance(overrides, dict):
+        return
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(
+        n for n in overrides if n not in known and n.split(".")[0] not in _BUILTIN_PARAMETERS
+    )
+    if unknown:
+        node.get_logger().warning(
+            f"ignoring unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
+        )
 
 
 def ros_args(argv: Sequence[str], params_file: str | Path | None = None) -> list[str]:
