@@ -115,11 +115,12 @@ def test_full_mission_visits_every_state_in_order() -> None:
     assert grippers[0] == (ALIGN, "open")
     assert (GRASP, "close") in grippers
     assert grippers[-1] == (DONE, "open")
-    # after ALIGN + APPROACH the tool is 0.32 - 0.14 = 0.18 m out of the box marker's face,
-    # centred on it (the 5 cm height of the seed offset is not reachable by a base)
+    # after ALIGN (jaw centre 0.14 - 0.03 = 0.11 m out of the box marker's face) and the
+    # 0.14 m APPROACH the jaws close 3 cm behind the face, centred on it (the 5 cm height of
+    # the seed offset is not reachable by a base)
     assert tool_at_grasp is not None
-    assert tool_at_grasp[2] == pytest.approx(0.18, abs=0.015)
-    assert tool_at_grasp[0] == pytest.approx(0.0, abs=0.015)
+    assert tool_at_grasp[2] == pytest.approx(-0.03, abs=0.005)
+    assert tool_at_grasp[0] == pytest.approx(0.0, abs=0.01)
     # released close behind the Thymio marker, at the follow distance
     assert tool_in_marker(world, b, 74)[2] == pytest.approx(0.35, abs=0.05)
     # the release waited the seed's 3 s close and slow
@@ -214,3 +215,12 @@ def test_nearest_box_is_chosen_once_and_kept() -> None:
     b.step(observation(0.1, {55: near, 56: far}, T_BASE_CAM, Odometry()))
     assert b.telemetry()["target_id"] == 56  # locked
     assert make_behavior("pick-and-follow", target_id=57).params.box == 57
+
+
+def test_align_goal_default_and_seed_override() -> None:
+    assert PickAndFollow().params.align_goal == pytest.approx((0.0, 0.05, 0.11))
+    b = make_behavior("pick-and-follow", align_offset="0,0.05,0.32", approach_distance=0.2)
+    assert b.params.align_goal == (0.0, 0.05, 0.32)
+    assert make_behavior("pick-and-follow", approach_distance=0.2).params.align_goal[2] == (
+        pytest.approx(0.17)
+    )

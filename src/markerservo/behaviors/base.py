@@ -63,6 +63,12 @@ def _coerce(name: str, value: Any, default: Any, hint: Any) -> Any:
             args = typing.get_args(hint)
             if type(None) in args or default is None:
                 return None
+        tuple_hint = any(typing.get_origin(a) is tuple for a in (hint, *typing.get_args(hint)))
+        if (isinstance(default, tuple) or tuple_hint) and not isinstance(value, tuple):
+            if isinstance(value, str):
+                value = [v for v in value.replace(";", ",").split(",") if v.strip()]
+            elem = type(default[0]) if isinstance(default, tuple) and default else float
+            return tuple(elem(v) for v in value)
         if isinstance(default, bool) or hint is bool:
             if isinstance(value, str):
                 low = value.strip().lower()
@@ -80,10 +86,6 @@ def _coerce(name: str, value: Any, default: Any, hint: Any) -> Any:
             if isinstance(value, float) and not value.is_integer():
                 raise ValueError(value)
             return int(value)
-        if isinstance(default, tuple) and not isinstance(value, tuple):
-            if isinstance(value, str):
-                value = [v for v in value.replace(";", ",").split(",") if v.strip()]
-            return tuple(type(default[0])(v) if default else float(v) for v in value)
     except (TypeError, ValueError) as exc:
         raise MarkerServoError(f"parameter {name}: cannot use {value!r}") from exc
     return value

@@ -14,13 +14,20 @@
 Boxes carry markers 55, 56 and 57 (seed 001 §3.4.2); which one to pick is ``box_id``.
 
 Geometry (document of the defaults): the camera is on the arm looking forward; the tool
-frame has the camera's optical orientation (z forward, y down) and sits 7 cm below and
-12 cm ahead of the camera (``tool_offset`` = (0, 0.07, 0.12) in the optical frame), roughly
-the RoboMaster EP's gripper centre with the arm in its default pose. ALIGN puts that point
-at seed 001's offset (0, 0.05, 0.32) m in the box marker frame (5 cm above the marker
-centre, which a base cannot change, and 0.32 m out of its face); APPROACH then drives it
-0.14 m closer, to 0.18 m in front of the marker plane. A scene must put the graspable part
-of the box there (or change the offsets).
+frame is the centre between the gripper jaws, with the camera's optical orientation
+(z forward, y down), 7 cm below and 12 cm ahead of the camera (``tool_offset`` =
+(0, 0.07, 0.12) in the optical frame), roughly the RoboMaster EP's gripper with the arm in
+its default pose. The box marker is on the box face that looks at the robot.
+
+ALIGN brings the jaw centre to ``align_offset`` in the box marker frame (x right, y up, z
+out of the face). Seed 001 used (0, 0.05, 0.32) m for its CoppeliaSim gripper frame, whose
+origin the report does not give; with the jaw centre as the tool that would stop the jaws
+0.18 m short of the box after the 0.14 m approach. So by default (``align_offset`` None) the
+goal keeps the seed's 5 cm height (which a base cannot change anyway) and the seed's 0.14 m
+approach, and puts the jaw centre ``approach_distance - grasp_depth`` = 0.11 m out of the
+face, so that APPROACH ends with the jaws ``grasp_depth`` (3 cm, half a 6 cm box) behind the
+marker plane: the box centre. Pass ``align_offset=(0, 0.05, 0.32)`` to use the seed's
+numbers with a tool frame defined like theirs.
 """
 
 from __future__ import annotations
@@ -59,7 +66,8 @@ class PickAndFollowParams:
     thymio_id: int = THYMIO_ID
     holonomic: bool = True  # RoboMaster EP (vx, vy, ω); False: differential-drive PBVS
     tool_offset: tuple[float, float, float] = (0.0, 0.07, 0.12)  # T_cam_tool translation (m)
-    align_offset: tuple[float, float, float] = SEED_001_OFFSET  # tool goal in the box frame
+    align_offset: tuple[float, float, float] | None = None  # tool goal in the box frame (m)
+    grasp_depth: float = 0.03  # jaw centre behind the marker face when grasping (m)
     follow_distance: float = 0.35  # tool in front of the Thymio marker (m)
     lambda_t: float = 0.5  # PBVS gains (1/s), see PbvsParams
     lambda_r: float = 0.8
@@ -69,6 +77,7 @@ class PickAndFollowParams:
     align_w_threshold: float = 0.01  # rad/s ... and turning slower (0.7° at λ_r)
     approach_distance: float = 0.14  # seed 001 §3.2
     approach_speed: float = 0.05
+    approach_corrects_residual: bool = True  # add ALIGN's remaining forward error (< 1 cm)
     grasp_time: float = 1.0  # seed 001: "a delay of one second"
     back_off_distance: float = 0.25  # seed 001 §3.2
     back_off_speed: float = 0.1
@@ -120,7 +129,7 @@ class PickAndFollowParams:
             raise MarkerServoError("pick-and-follow: release_timeout must exceed release_delay")
         if self.box == self.thymio_id or (self.box is None and self.thymio_id in self.box_ids):
             raise MarkerServoError("pick-and-follow: the box marker and thymio_id must differ")
-        if len(self.tool_offset) != 3 or len(self.align_offset) != 3:
+        if len(self.tool_offset) != 3 or len(self.align_goal) != 3:
             raise MarkerServoError(
                 "pick-and-follow: tool_offset and align_offset are (x, y, z) in metres"
             )
@@ -129,6 +138,17 @@ class PickAndFollowParams:
     def box(self) -> int | None:
         """The box marker to pick (target_id wins over box_id); None: nearest of box_ids."""
         return self.target_id if self.target_id is not None else self.box_id
+
+    @property
+    def align_goal(self) -> tuple[float, float, float]:
+        """Where ALIGN puts the tool in the box marker frame (see the module docstring)."""
+        if self.align_offset is not None:
+            return (
+                float(self.align_offset[0]),
+                float(self.align_offset[1]),
+                float(self.align_offset[2]),
+            )
+        return (0.0, SEED_001_OFFSET[1], self.approach_distance - self.grasp_depth)
 
     @property
     def T_cam_tool(self) -> np.ndarray:
@@ -161,6 +181,7 @@ class PickAndFollow(Behavior[PickAndFollowParams]):
         self._last_bearing = NAN
         self._close_since = NAN
         self._started = False
+        self._approach_extra = 0.0
 
     # -- helpers ----------------------------------------------------------------------------
     def _enter(self, to: str, why: str, obs: Observation) -> None:
@@ -253,7 +274,7 @@ class PickAndFollow(Behavior[PickAndFollowParams]):
             if m is None:
                 cmd = self._lost(obs, NAN if self._box is None else self._box)
             else:
-                cmd, err = self._servo(obs, m, p.align_offset)
+                cmd, err = self._servo(obs, m, p.align_goal)
                 if _speed(cmd) < p.align_speed_threshold and abs(cmd.w) < p.align_w_threshold:
                     self._enter(
                         APPROACH,
@@ -261,6 +282,8 @@ class PickAndFollow(Behavior[PickAndFollowParams]):
                         f"{math.degrees(err.yaw):.1f}°)",
                         obs,
                     )
+                    # the speed threshold leaves a small forward error: drive it too
+                    self._approach_extra = err.x if p.approach_corrects_residual else 0.0
                     return self._drive(obs)
         # the gripper starts open so that it can wrap around the box
         return cmd.with_gripper("open") if first else cmd
@@ -268,7 +291,7 @@ class PickAndFollow(Behavior[PickAndFollowParams]):
     def _drive(self, obs: Observation) -> Command:
         p = self.params
         forward = self.state == APPROACH
-        goal = p.approach_distance if forward else p.back_off_distance
+        goal = p.approach_distance + self._approach_extra if forward else p.back_off_distance
         done = self._travelled(obs)
         if done is None:
             return self._fail(f"{self.state} needs odometry and the observation has none")
