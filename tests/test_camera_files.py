@@ -299,7 +299,11 @@ def test_opencv_written_by_opencv(tmp_path: Path, ext: str, k_name: str, d_name:
     fs.write("image_height", 720)
     fs.write(k_name, K_TEST)
     fs.write(d_name, DIST5.reshape(-1, 1))  # OpenCV's calibration sample writes a column
+    # what OpenCV's calibration sample writes besides the intrinsics
     fs.write("avg_reprojection_error", 0.21)
+    fs.write("extrinsic_parameters", np.zeros((3, 6)))
+    fs.write("image_points", np.zeros((3, 54, 2), np.float32).reshape(3, 54, 2))  # dt 2f
+    fs.write("calibration_time", "Sun 13 Dec 2026 05:00:00 UTC")
     fs.release()
     cam, info = read_camera(path)
     assert info.format == ("opencv-xml" if ext == ".xml" else "opencv-yaml")
@@ -334,6 +338,31 @@ distortion_coefficients: !!opencv-matrix
     assert cam.model == "fisheye"
     np.testing.assert_array_equal(cam.dist, [0.01, -0.002, 3e-4, -1e-5])
     assert (cam.width, cam.height, cam.cx) == (800, 600, 399.5)
+
+
+def test_yaml_with_other_distortion_names_is_not_silently_undistorted(tmp_path: Path) -> None:
+    # a hand-written ROS-style file whose coefficients use OpenCV's name
+    text = OST_YAML.replace("distortion_coefficients", "dist_coeffs")
+    np.testing.assert_array_equal(load_camera(write(tmp_path, "a.yaml", text)).dist, OST_D)
+    # OpenCV names without the %YAML header go to FileStorage
+    plain = "cameraMatrix: [300, 0, 320, 0, 300, 240, 0, 0, 1]\ndistCoeffs: [0.1, 0.2, 0, 0, 0]\n"
+    cam, info = read_camera(write(tmp_path, "b.yaml", plain))
+    assert info.format == "opencv-yaml" and cam.dist.tolist() == [0.1, 0.2, 0, 0, 0]
+    # no coefficients at all is allowed (none), and said
+    text = OST_YAML[: OST_YAML.index("distortion_coefficients")]
+    cam, info = read_camera(write(tmp_path, "c.yaml", text))
+    assert not cam.dist.any() and "assumed none" in info.detail
+
+
+def test_opencv_resolution_written_as_size(tmp_path: Path) -> None:
+    # OpenCV's interactive calibration app writes cameraResolution as a cv::Size
+    for ext in (".yml", ".xml"):
+        fs = cv2.FileStorage(str(tmp_path / f"r{ext}"), cv2.FILE_STORAGE_WRITE)
+        fs.write("cameraMatrix", K_TEST)
+        fs.write("dist_coeffs", DIST5)
+        fs.write("cameraResolution", (1280, 720))
+        fs.release()
+        assert load_camera(tmp_path / f"r{ext}").size == (1280, 720)
 
 
 def test_opencv_no_distortion_and_resolution_seq(tmp_path: Path) -> None:
@@ -572,6 +601,14 @@ def test_malformed_opencv(tmp_path: Path) -> None:
         MarkerServoError, match=r"m\.yml: camera_matrix must be a 3x3 matrix, got 1x4"
     ):
         load_camera(tmp_path / "m.yml")
+    fs = cv2.FileStorage(str(tmp_path / "ch.yml"), cv2.FILE_STORAGE_WRITE)
+    fs.write("camera_matrix", np.zeros((3, 3, 2), np.float32))
+    fs.release()
+    with pytest.raises(MarkerServoError, match="camera_matrix has 2 channels"):
+        load_camera(tmp_path / "ch.yml")
+    nd = "%YAML:1.0\nK: [1, 0, 1, 0, 1, 1, 0, 0, 1]\nD: !!opencv-nd-matrix\n  sizes: [ 5 ]\n  dt: d\n  data: [ 0.1, 0.2 ]\n"
+    with pytest.raises(MarkerServoError, match=r"D has sizes \[5\] but 2 data values"):
+        load_camera(write(tmp_path, "nd.yml", nd))
     write(tmp_path, "broken.yml", "%YAML:1.0\ncamera_matrix: [1, 2\n")
     with pytest.raises(MarkerServoError, match=r"broken\.yml: is not valid OpenCV FileStorage"):
         load_camera(tmp_path / "broken.yml")

@@ -19,7 +19,9 @@ import io
 import json
 import math
 import re
+import shlex
 import warnings
+import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -189,6 +191,9 @@ def _sniff(path: Path, data: bytes) -> _Sniffed:
         return _Sniffed("ros-yaml", text, doc)
     if {"k", "K"} & keys and ({"d", "D", "distortion_model"} & keys):
         return _Sniffed("ros-camera-info", text, doc)
+    if set(_OPENCV_K_NAMES) & keys:
+        # OpenCV-style names without the %YAML header: FileStorage reads header-less YAML
+        return _Sniffed("opencv-yaml", text)
     raise _err(
         path,
         "YAML does not look like a camera calibration: found keys "
@@ -215,7 +220,7 @@ def read_camera(path: str | Path) -> tuple[CameraModel, CameraFileInfo]:
         if sniffed.format == "matlab":
             camera, detail = _read_matlab(p)
         elif sniffed.format in ("opencv-yaml", "opencv-xml"):
-            camera, detail = _read_opencv(p, sniffed.text)
+            camera, detail = _read_opencv(p, sniffed.text, sniffed.format)
         elif sniffed.format == "json":
             camera, detail = _read_json(p, sniffed.text)
         elif sniffed.format == "ros-yaml":
@@ -261,6 +266,15 @@ def _ros_matrix(value: Any, label: str) -> NDArray[np.float64]:
     """A ROS/OpenCV {rows, cols, data} mapping (or a plain list) -> 2-D array."""
     if isinstance(value, Mapping):
         m = _normalise_keys(value)
+        dt = str(m.get("dt", ""))
+        if re.match(r"[2-9]", dt):
+            raise MarkerServoError(f"{label} has {dt[0]} channels (dt {dt!r}); expected 1")
+        if "sizes" in m and "rows" not in m:  # OpenCV 5 writes 1-D arrays as opencv-nd-matrix
+            sizes = [_count(v, f"{label}.sizes") for v in _numbers(m["sizes"], f"{label}.sizes")]
+            data = _numbers(m.get("data", []), f"{label}.data")
+            if len(sizes) not in (1, 2) or math.prod(sizes) != data.size:
+                raise MarkerServoError(f"{label} has sizes {sizes} but {data.size} data values")
+            return data.reshape(sizes if len(sizes) == 2 else (1, -1))
         missing = [k for k in ("rows", "cols", "data") if k not in m]
         if missing:
             raise MarkerServoError(
@@ -341,10 +355,12 @@ def _build(path: Path, **kwargs: Any) -> CameraModel:
 def _read_ros(path: Path, doc: Mapping[Any, Any]) -> tuple[CameraModel, str]:
     d = _normalise_keys(doc)
     K = _as_K(_ros_matrix(d["camera_matrix"], "camera_matrix"), "camera_matrix")
-    dist_value = d.get("distortion_coefficients", [])
-    dist = _as_vector(_ros_matrix(dist_value, "distortion_coefficients"), "distortion_coefficients")
+    d_name = next((n for n in _OPENCV_D_NAMES if n in d), "distortion_coefficients")
+    dist = _as_vector(_ros_matrix(d.get(d_name, []), d_name), d_name)
     model_name = d.get("distortion_model", d.get("camera_model"))
     model, note = _ros_model(model_name, dist.size)
+    if d_name not in d:
+        note = "; ".join(filter(None, [note, "no distortion_coefficients: assumed none"]))
     name = d.get("camera_name") or ""
     camera = _build(
         path,
@@ -419,99 +435,116 @@ def _dump_ros(model: CameraModel) -> bytes:
 # --- OpenCV FileStorage ----------------------------------------------------------------
 
 
-def _fs_first(fs: cv2.FileStorage, names: tuple[str, ...]) -> tuple[str, Any] | None:
-    for n in names:
-        node = fs.getNode(n)
-        if not node.empty() and not node.isNone():
-            return n, node
-    return None
+# Reading does not use cv2.FileStorage: its parsers corrupt the heap on some malformed files
+# (double free / abort found by fuzzing 5.1; see opencv/opencv#28619 for one such overflow),
+# which a Python caller cannot catch. FileStorage YAML is YAML apart from the "%YAML:1.0"
+# directive and the !!opencv-matrix tag, and its XML is plain XML, so both are read with the
+# pure-Python PyYAML and ElementTree, which fail with exceptions. Writing uses FileStorage.
 
 
-def _fs_matrix(node: Any, label: str) -> NDArray[np.float64]:
-    if node.isMap():
-        mat = node.mat()
-        if mat is not None:
-            return np.asarray(mat, dtype=np.float64).reshape(mat.shape[0], -1)
-        # a hand-written {rows, cols, data} map without the !!opencv-matrix tag
-        return _ros_matrix(_fs_value(node), label)
-    if node.isSeq():
-        return _ros_matrix(_fs_value(node), label)
-    raise MarkerServoError(f"{label} is not a matrix")
+class _OpenCVYamlLoader(_NoAliasLoader):
+    """_NoAliasLoader that reads OpenCV's !!opencv-matrix (a {rows, cols, dt, data} map)."""
 
 
-def _fs_value(node: Any) -> Any:
-    if node.isSeq():
-        return [_fs_value(node.at(i)) for i in range(node.size())]
-    if node.isMap():
-        # cv2.FileNode is not a dict: it has keys() but no key iteration
-        return {k: _fs_value(node.getNode(k)) for k in node.keys()}  # noqa: SIM118
-    if node.isInt() or node.isReal():
-        return node.real()
-    if node.isString():
-        return node.string()
-    return None
+def _construct_opencv(loader: yaml.SafeLoader, suffix: str, node: yaml.Node) -> Any:
+    if isinstance(node, yaml.MappingNode):
+        return loader.construct_mapping(node, deep=True)
+    if isinstance(node, yaml.SequenceNode):
+        return loader.construct_sequence(node, deep=True)
+    return loader.construct_scalar(node)  # type: ignore[arg-type]
 
 
-def _read_opencv(path: Path, text: str) -> tuple[CameraModel, str]:
+yaml.add_multi_constructor("tag:yaml.org,2002:opencv-", _construct_opencv, Loader=_OpenCVYamlLoader)
+
+
+def _opencv_yaml_doc(path: Path, text: str) -> Any:
+    lines = text.splitlines()
+    first = next((i for i, line in enumerate(lines) if line.strip()), 0)
+    if lines and lines[first].startswith("%YAML"):
+        lines[first] = ""  # "%YAML:1.0" is OpenCV's spelling; PyYAML reads 1.1 anyway
     try:
-        fs = cv2.FileStorage(text, cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_MEMORY)
-    except (cv2.error, SystemError) as exc:
-        raise _err(path, f"is not valid OpenCV FileStorage: {_cv_reason(exc)}") from None
+        docs = [
+            d for d in yaml.load_all("\n".join(lines), Loader=_OpenCVYamlLoader) if d is not None
+        ]
+    except yaml.YAMLError as exc:
+        why = " ".join(str(exc).replace('"<unicode string>", ', "").split())
+        raise _err(path, f"is not valid OpenCV FileStorage YAML: {why}") from None
+    except RecursionError:
+        raise _err(path, "YAML is nested too deeply to be a calibration file") from None
+    return docs[0] if docs else None
+
+
+def _xml_value(el: ET.Element) -> Any:
+    children = list(el)
+    if children:
+        if all(c.tag == "_" for c in children):  # OpenCV's sequence items
+            return [_xml_value(c) for c in children]
+        return {c.tag: _xml_value(c) for c in children}
     try:
-        return _read_opencv_nodes(path, fs)
-    except (cv2.error, SystemError) as exc:  # e.g. a !!opencv-matrix without dt or data
-        raise _err(path, f"malformed OpenCV FileStorage: {_cv_reason(exc)}") from None
-    finally:
-        fs.release()
+        tokens = shlex.split(el.text or "")  # space-separated, strings in double quotes
+    except ValueError:
+        raise MarkerServoError(f"<{el.tag}> has an unbalanced quote") from None
+    if el.tag in ("data", "sizes") or len(tokens) != 1:
+        return tokens
+    return tokens[0]
 
 
-def _cv_reason(exc: BaseException) -> str:
-    # The binding raises SystemError wrapping cv2.error; keep only OpenCV's own reason.
-    why = " ".join(str(exc.__cause__ or exc).split())
-    m = re.search(r"error: \(-?\d+:[^)]*\) (.*)", why)
-    return m.group(1) if m else why
+def _opencv_xml_doc(path: Path, text: str) -> Any:
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise _err(path, f"is not valid XML: {exc}") from None
+    except RecursionError:
+        raise _err(path, "XML is nested too deeply to be a calibration file") from None
+    if root.tag != "opencv_storage":
+        raise _err(path, f"XML root is <{root.tag}>, not OpenCV's <opencv_storage>")
+    value = _xml_value(root)
+    return value if isinstance(value, dict) else {}
 
 
-def _read_opencv_nodes(path: Path, fs: cv2.FileStorage) -> tuple[CameraModel, str]:
-    if not fs.isOpened():
-        raise MarkerServoError("OpenCV could not parse it as FileStorage")
-    found_k = _fs_first(fs, _OPENCV_K_NAMES)
-    if found_k is None:
-        keys = list(fs.root().keys())
+def _read_opencv(path: Path, text: str, fmt: str) -> tuple[CameraModel, str]:
+    doc = _opencv_yaml_doc(path, text) if fmt == "opencv-yaml" else _opencv_xml_doc(path, text)
+    if not isinstance(doc, Mapping):
+        raise MarkerServoError("FileStorage holds no mapping of calibration fields")
+    d = {str(k): v for k, v in doc.items()}
+    k_name = next((n for n in _OPENCV_K_NAMES if d.get(n) is not None), None)
+    if k_name is None:
         raise MarkerServoError(
-            f"no camera matrix (looked for {', '.join(_OPENCV_K_NAMES)}; found {keys[:12]})"
+            f"no camera matrix (looked for {', '.join(_OPENCV_K_NAMES)}; found {list(d)[:12]})"
         )
-    k_name, k_node = found_k
-    K = _as_K(_fs_matrix(k_node, k_name), k_name)
-    found_d = _fs_first(fs, _OPENCV_D_NAMES)
-    dist = _as_vector(_fs_matrix(found_d[1], found_d[0]), found_d[0]) if found_d else np.zeros(0)
+    K = _as_K(_ros_matrix(d[k_name], k_name), k_name)
+    d_name = next((n for n in _OPENCV_D_NAMES if d.get(n) is not None), None)
+    dist = _as_vector(_ros_matrix(d[d_name], d_name), d_name) if d_name else np.zeros(0)
     width = height = None
-    w_node, h_node = fs.getNode("image_width"), fs.getNode("image_height")
-    if not w_node.empty() and not h_node.empty():
-        width = _size(_fs_value(w_node), "image_width")
-        height = _size(_fs_value(h_node), "image_height")
+    if d.get("image_width") is not None and d.get("image_height") is not None:
+        width = _size(d["image_width"], "image_width")
+        height = _size(d["image_height"], "image_height")
     else:
         for size_name in ("image_size", "imageSize", "cameraResolution"):
-            node = fs.getNode(size_name)
-            if not node.empty():
-                wh = _numbers(_fs_value(node), size_name)
+            if d.get(size_name) is not None:
+                wh = _ros_matrix(d[size_name], size_name).reshape(-1)
                 if wh.size != 2:
                     raise MarkerServoError(f"{size_name} must be [width, height]")
                 width, height = _size(wh[0], size_name), _size(wh[1], size_name)
                 break
-    model_node = fs.getNode("distortion_model")
-    fisheye_node = fs.getNode("fisheye_model")
-    if not model_node.empty():
-        model, note = _ros_model(_fs_value(model_node), dist.size)
-    elif not fisheye_node.empty():
-        model = "fisheye" if _number(_fs_value(fisheye_node), "fisheye_model") else "plumb_bob"
+    if d.get("distortion_model") is not None:
+        model, note = _ros_model(d["distortion_model"], dist.size)
+    elif d.get("fisheye_model") is not None:
+        model = "fisheye" if _number(d["fisheye_model"], "fisheye_model") else "plumb_bob"
         note = ""
     else:
         model, note = "plumb_bob", ""
-    name_node = fs.getNode("camera_name")
-    name = name_node.string() if name_node.isString() else ""
-    detail = f"{k_name}" + (f" / {found_d[0]}" if found_d else ", no distortion")
-    camera = _build(path, K=K, dist=dist, width=width, height=height, model=model, name=name)
+    name = d.get("camera_name")
+    detail = k_name + (f" / {d_name}" if d_name else ", no distortion")
+    camera = _build(
+        path,
+        K=K,
+        dist=dist,
+        width=width,
+        height=height,
+        model=model,
+        name=name if isinstance(name, str) else "",
+    )
     return camera, f"{detail}; {note}" if note else detail
 
 
@@ -731,7 +764,9 @@ def _read_matlab(path: Path) -> tuple[CameraModel, str]:
 
 def _dump_matlab(model: CameraModel) -> bytes:
     """A ``toStruct``-like struct ``cameraParams`` in MATLAB's conventions (inverse of
-    ``_matlab_camera``): 1-based principal point, RadialDistortion [k1 k2 k3]."""
+    ``_matlab_camera``): 1-based principal point, RadialDistortion [k1 k2 k3]. In MATLAB:
+    ``s = load(f).cameraParams; cameraIntrinsics([s.K(1,1) s.K(2,2)], s.K(1:2,3)',
+    s.ImageSize, RadialDistortion=s.RadialDistortion, ...)``."""
     import scipy.io
 
     if model.model == "fisheye":
