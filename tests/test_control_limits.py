@@ -25,6 +25,7 @@ def test_turtlebot3_preset_is_seed_002() -> None:
     assert not TURTLEBOT3_BURGER.holonomic
     assert limits_for("TurtleBot3") is TURTLEBOT3_BURGER
     assert limits_for("robomaster-ep") is ROBOMASTER_EP and ROBOMASTER_EP.holonomic
+    assert limits_for("thymio").v_max == 0.14
 
 
 def test_unknown_robot_type_lists_names() -> None:

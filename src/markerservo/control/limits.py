@@ -68,12 +68,25 @@ ROBOMASTER_EP = RobotLimits(
     name="robomaster_ep",
 )
 
+# Thymio II (seed 001's leader robot): ~0.14 m/s in practice (20 cm/s nominal), as the sim.
+THYMIO = RobotLimits(
+    v_max=0.14,
+    vy_max=0.0,
+    w_max=3.0,
+    a_max=0.5,
+    ay_max=0.0,
+    alpha_max=6.0,
+    holonomic=False,
+    name="thymio",
+)
+
 _PRESETS: dict[str, RobotLimits] = {
     "turtlebot3": TURTLEBOT3_BURGER,
     "turtlebot3_burger": TURTLEBOT3_BURGER,
     "burger": TURTLEBOT3_BURGER,
     "robomaster": ROBOMASTER_EP,
     "robomaster_ep": ROBOMASTER_EP,
+    "thymio": THYMIO,
 }
 
 
