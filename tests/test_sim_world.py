@@ -12,6 +12,7 @@ from markerservo.markers import Detector
 from markerservo.messages import Command
 from markerservo.pose import forward_camera
 from markerservo.sim import (
+    BoxSpec,
     CameraSpec,
     MarkerSpec,
     RobotSpec,
@@ -92,3 +93,131 @@ def test_same_seed_same_frames_and_trajectory() -> None:
     a, b, c = run(4), run(4), run(5)
     assert a == b
     assert a[0] != c[0] and a[1] != c[1]
+
+
+def test_moving_marker_follows_its_path() -> None:
+    world = World.from_scene("chase_moving", overrides={"cameras": {"front": {"effects": {}}}})
+    y0 = world.truth().marker_poses[0][1, 3]
+    for _ in range(30):
+        world.step()
+    y1 = world.truth().marker_poses[0][1, 3]
+    assert y1 - y0 == pytest.approx(0.1, abs=1e-6)  # 0.1 m/s for 1 s
+    for _ in range(30 * 12):
+        world.step()
+    y = world.truth().marker_poses[0][1, 3]
+    assert -0.3 - 1e-9 <= y <= 0.7 + 1e-9  # ping-pong stays on the path
+
+
+def test_take_marker_away_and_back_and_move_it() -> None:
+    world = World(tb3_scene())
+    det = Detector()
+    assert [d.id for d in det.detect(world.step().images["front"])] == [0]
+    world.set_marker_visible(0, False)
+    obs = world.step()
+    assert det.detect(obs.images["front"]) == []
+    assert world.truth().visible["front"] == []
+    world.set_marker_visible(0, True)
+    world.set_marker_pose(0, upright_pose(0.8, 0.5, 0.1, -math.pi / 2))  # now beside, edge-on
+    assert det.detect(world.step().images["front"]) == []
+    world.set_robot_pose("tb3", 0.8, 0.0, math.pi / 2)  # face it
+    obs = world.step()
+    assert [d.id for d in det.detect(obs.images["front"])] == [0]
+    assert world.truth().visible["front"][0].T_cam_marker[2, 3] == pytest.approx(0.46, abs=1e-9)
+
+
+def test_collision_stops_robot_and_is_reported() -> None:
+    sc = tb3_scene()
+    sc.obstacles.append(BoxSpec("red_block", (0.6, 0.0), (0.2, 0.2, 0.2)))
+    world = World(sc)
+    hits = []
+    for _ in range(150):
+        obs = world.step(Command(0.2, 0.0, 0.0))
+        hits += obs.collisions
+    st = world.truth().robots["tb3"]
+    assert hits and set(hits) == {"red_block"}
+    assert st.x == pytest.approx(0.5 - 0.105, abs=0.005)  # footprint touches the face
+    assert st.v == 0.0
+    assert world.truth().collisions["tb3"] >= 1
+    assert world.truth().footprint_overlap("tb3", margin=0.01) == ["red_block"]
+    for _ in range(30):  # it can back away
+        world.step(Command(-0.1, 0.0, 0.0))
+    assert world.truth().robots["tb3"].x < 0.35
+
+
+def test_gripper_holds_object_between_jaws_and_carries_it() -> None:
+    world = World.from_scene("robomaster_pick", overrides={"cameras": {"arm": {"effects": {}}}})
+    # Place the robot so box_56 (centre x 0.35) is between the open jaws.
+    world.set_robot_pose("robomaster", 0.35 - 0.22, 0.0, 0.0)
+    obs = world.step(Command.stop("close"))
+    for _ in range(20):
+        obs = world.step(Command.stop())
+    assert obs.gripper_holding == "box_56"
+    assert world.truth().held["robomaster"] == "box_56"
+    for _ in range(60):
+        obs = world.step(Command(0.0, 0.2, 0.0))  # strafe left 0.4 m (accel-limited)
+    T = world.truth().object_poses["box_56"]
+    rob = world.truth().robots["robomaster"]
+    assert T[1, 3] == pytest.approx(rob.y, abs=1e-9)
+    assert T[1, 3] > 0.3
+    assert 56 in world.truth().marker_poses
+    world.step(Command.stop("open"))
+    assert world.truth().held["robomaster"] is None
+
+
+def test_gripper_closes_on_nothing_when_object_outside_jaws() -> None:
+    world = World.from_scene("robomaster_pick", overrides={"cameras": {"arm": {"effects": {}}}})
+    world.set_robot_pose("robomaster", -0.2, 0.0, 0.0)
+    for _ in range(20):
+        obs = world.step(Command.stop("close"))
+    assert obs.gripper_holding is None
+
+
+def test_thymio_follows_its_scripted_path() -> None:
+    world = World.from_scene("robomaster_pick", overrides={"cameras": {"arm": {"fps": 10}}})
+    start = world.truth().robots["thymio"]
+    for _ in range(100):  # 10 s at 0.08 m/s along x = 0.9 towards y = 0.9
+        world.step()
+    st = world.truth().robots["thymio"]
+    assert st.x == pytest.approx(0.9, abs=0.02)
+    assert st.y - start.y == pytest.approx(0.8, abs=0.08)
+    T74 = world.truth().marker_poses[74]
+    assert T74[1, 3] < st.y  # the tile is at its back
+
+
+def test_camera_rates_and_latency() -> None:
+    sc = tb3_scene()
+    from dataclasses import replace
+
+    slow = replace(sc.cameras[0], name="slow", fps=10.0, latency=0.05)
+    sc.cameras.append(slow)
+    world = World(sc)
+    got = []
+    for _ in range(9):
+        obs = world.step()
+        assert "front" in obs.images
+        if "slow" in obs.images:
+            got.append((round(obs.time, 4), round(obs.stamps["slow"], 4)))
+    # Captured at 0.1 s, 0.2 s; delivered 50 ms later, at the next control period.
+    assert got == [(0.1667, 0.1), (0.2667, 0.2)]
+
+
+def test_motion_blur_smears_a_moving_view() -> None:
+    sc = tb3_scene()
+    from dataclasses import replace
+
+    from markerservo.sim.render import Effects
+
+    sc.cameras[0] = replace(sc.cameras[0], effects=Effects(exposure=0.03, blur_samples=6))
+    world = World(sc)
+    still = world.step().images["front"]
+    for _ in range(30):
+        obs = world.step(Command(0.0, 0.0, 2.84))
+    moving = obs.images["front"]
+    sharp = world.render_camera("front", effects=False)
+
+    def edges(img: np.ndarray) -> float:
+        g = img.mean(axis=2)
+        return float(np.abs(np.diff(g, axis=1)).max())
+
+    assert edges(moving) < 0.8 * edges(sharp)
+    assert edges(still) > 200  # standing still: sharp black/white edges

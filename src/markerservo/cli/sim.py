@@ -2,11 +2,46 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 
 app = typer.Typer(
     help="Run behaviours in the embedded simulator; render scenes.", no_args_is_help=True
 )
+
+
+@app.command("render")
+def render(
+    scene: str = typer.Argument(..., help="Built-in scene name or path of a scene .yaml file."),
+    out: Path = typer.Option(Path("sim_render"), "--out", "-o", help="Output directory."),
+    seed: int = typer.Option(0, help="Random seed (noise, slip)."),
+    at: float = typer.Option(0.0, "--time", help="Simulated time (s) to render at; robots idle."),
+    clean: bool = typer.Option(False, help="Leave out image effects (noise, blur, ...)."),
+) -> None:
+    """Write one frame per camera and a top view of SCENE, to check what a scene shows."""
+    import cv2
+
+    from markerservo.errors import MarkerServoError
+    from markerservo.sim import World
+
+    world = World.from_scene(scene, seed=seed)
+    while world.time + 1e-9 < at:
+        world.step(None)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name in world.cameras:
+        img = world.render_camera(name, effects=not clean)
+        path = out / f"{name}.png"
+        if not cv2.imwrite(str(path), img):
+            raise MarkerServoError(f"cannot write {path}")
+        vis = [v.id for v in world.visible_markers(name)]
+        written.append(f"{path}  (visible markers: {vis or 'none'})")
+    top = out / "top.png"
+    if not cv2.imwrite(str(top), world.top_view()):
+        raise MarkerServoError(f"cannot write {top}")
+    written.append(str(top))
+    typer.echo("\n".join(written))
 
 
 def register(root: typer.Typer) -> None:

@@ -340,26 +340,40 @@ def _distorted_view(camera: CameraModel, w: int, h: int) -> _View:
 
 # --- drawing ------------------------------------------------------------------------
 def _clip(poly: Mat, planes: Mat, offsets: Mat) -> Mat:
-    """Sutherland-Hodgman clipping of a convex polygon (Nx3, camera frame) by n.p >= c."""
-    for n, c in zip(planes, offsets, strict=True):
-        d = poly @ n - c
-        if np.all(d >= 0):
-            continue
-        if np.all(d < 0):
-            return poly[:0]
-        out = []
-        m = len(poly)
+    """Sutherland-Hodgman clipping of a convex polygon (Nx3, camera frame) by n.p >= c.
+
+    The common cases (all inside, all outside one plane) stay in NumPy; the clipping
+    itself runs on Python floats, which is faster than NumPy for a handful of vertices.
+    """
+    D = poly @ planes.T - offsets
+    inside = D >= 0
+    if inside.all():
+        return poly
+    if (~inside).all(axis=0).any():
+        return poly[:0]
+    pts: list[list[float]] = poly.tolist()
+    cut = np.nonzero(~inside.all(axis=0))[0]
+    for k in cut.tolist():
+        n0, n1, n2 = planes[k].tolist()
+        c = float(offsets[k])
+        d = [n0 * p[0] + n1 * p[1] + n2 * p[2] - c for p in pts]
+        out: list[list[float]] = []
+        m = len(pts)
         for i in range(m):
-            j = (i + 1) % m
-            if d[i] >= 0:
-                out.append(poly[i])
-            if (d[i] >= 0) != (d[j] >= 0):
-                s = d[i] / (d[i] - d[j])
-                out.append(poly[i] + s * (poly[j] - poly[i]))
-        poly = np.asarray(out)
-        if len(poly) < 3:
+            j = i + 1 if i + 1 < m else 0
+            di, dj = d[i], d[j]
+            pi = pts[i]
+            if di >= 0:
+                out.append(pi)
+            if (di >= 0) != (dj >= 0):
+                s = di / (di - dj)
+                pj = pts[j]
+                out.append([pi[0] + s * (pj[0] - pi[0]), pi[1] + s * (pj[1] - pi[1]),
+                            pi[2] + s * (pj[2] - pi[2])])  # fmt: skip
+        pts = out
+        if len(pts) < 3:
             return poly[:0]
-    return poly
+    return np.array(pts)
 
 
 def _project(K: Mat, pts: Mat) -> Mat:
@@ -378,35 +392,42 @@ def _fill(img: Image, view: _View, poly_cam: Mat, color: BGR) -> None:
 def _draw_decal(img: Image, view: _View, T_cam_world: Mat, decal: Decal) -> None:
     T_world_plane, wm, hm = _decal_frame(decal)
     T = T_cam_world @ T_world_plane
-    R, t = T[:3, :3], T[:3, 3]
     hw, hh_ = wm / 2.0, hm / 2.0
-    corners_local = np.array([[-hw, hh_, 0.0], [hw, hh_, 0.0], [hw, -hh_, 0.0], [-hw, -hh_, 0.0]])
-    corners = corners_local @ R.T + t
-    facing = float(np.dot(R[:, 2], t)) < 0.0  # face normal points towards the camera
-    if not facing:
+    G = T[:3, [0, 1, 3]]  # [r1 r2 t]: plane point (X, Y, 1) -> camera frame
+    t = T[:3, 3]
+    if float(T[:3, 2] @ t) >= 0.0:  # the face normal points away from the camera
         if decal.backing is not None:
-            _fill(img, view, corners[::-1].copy(), decal.backing)
+            local = np.array([[-hw, -hh_, 1.0], [hw, -hh_, 1.0], [hw, hh_, 1.0], [-hw, hh_, 1.0]])
+            _fill(img, view, local @ G.T, decal.backing)
         return
+    local = np.array([[-hw, hh_, 1.0], [hw, hh_, 1.0], [hw, -hh_, 1.0], [-hw, -hh_, 1.0]])
+    corners = local @ G.T
     poly = _clip(corners, view.planes, view.offsets)
     if len(poly) < 3:
         return
     px = _project(view.K, poly)
-    x0 = max(math.floor(px[:, 0].min()), 0)
-    y0 = max(math.floor(px[:, 1].min()), 0)
-    x1 = min(math.ceil(px[:, 0].max()) + 1, view.width)
-    y1 = min(math.ceil(px[:, 1].max()) + 1, view.height)
+    lo = px.min(axis=0)
+    hi = px.max(axis=0)
+    x0 = max(math.floor(lo[0]), 0)
+    y0 = max(math.floor(lo[1]), 0)
+    x1 = min(math.ceil(hi[0]) + 1, view.width)
+    y1 = min(math.ceil(hi[1]) + 1, view.height)
     if x1 <= x0 or y1 <= y0:
         return
-    depth = float(np.linalg.norm(t))
+    depth = math.sqrt(float(t @ t))
     tex = decal.texture_for(view.K[0, 0] / max(depth, 1e-6))
     th, tw = tex.shape[:2]
-    # Texture pixel (u, v) -> plane point; pixel centres at integers, edges at -0.5.
+    # Texture pixel (u, v) -> plane point (X, Y): pixel centres at integers, edges at
+    # -0.5, so X = (u + 0.5) sx - hw and Y = hh - (v + 0.5) sy. H = K [r1 r2 t] A, and the
+    # ROI origin shifts the principal point.
     sx, sy = wm / tw, hm / th
     A = np.array([[sx, 0.0, sx / 2 - hw], [0.0, -sy, hh_ - sy / 2], [0.0, 0.0, 1.0]])
-    H = view.K @ np.column_stack([R[:, 0], R[:, 1], t]) @ A
-    M = np.array([[1.0, 0.0, -x0], [0.0, 1.0, -y0], [0.0, 0.0, 1.0]]) @ H
+    Ks = view.K.copy()
+    Ks[0, 2] -= x0
+    Ks[1, 2] -= y0
+    M = Ks @ G @ A
     roi = img[y0:y1, x0:x1]
-    if np.all(corners[:, 2] > NEAR_M):
+    if (corners[:, 2] > NEAR_M).all():
         cv2.warpPerspective(
             tex, M, (x1 - x0, y1 - y0), dst=roi, flags=cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_TRANSPARENT,
@@ -428,15 +449,16 @@ def _draw_decal(img: Image, view: _View, T_cam_world: Mat, decal: Decal) -> None
 def _draw_item(img: Image, view: _View, T_cam_world: Mat, item: Polygon | Solid | Decal) -> None:
     R, t = T_cam_world[:3, :3], T_cam_world[:3, 3]
     if isinstance(item, Polygon):
-        pc = item.points @ R.T + t
-        if item.normal is not None and float(np.dot(R @ item.normal, pc[0])) >= 0:
-            return
-        _fill(img, view, pc, item.color)
+        if item.normal is not None:
+            cam_w = -(t @ R)  # camera centre in the world
+            if float(item.normal @ (cam_w - item.points[0])) <= 0:
+                return
+        _fill(img, view, item.points @ R.T + t, item.color)
     elif isinstance(item, Solid):
-        cam_w = -R.T @ t  # camera centre in the world
+        cam_w = -(t @ R)
         for face in item.faces:
-            if face.normal is not None and float(np.dot(face.normal, cam_w - face.points[0])) <= 0:
-                continue
+            if face.normal is not None and float(face.normal @ (cam_w - face.points[0])) <= 0:
+                continue  # back face
             _fill(img, view, face.points @ R.T + t, face.color)
         for d in item.decals:
             _draw_decal(img, view, T_cam_world, d)

@@ -274,10 +274,13 @@ class _Obb:
         with np.errstate(divide="ignore", invalid="ignore"):
             t1 = (-self.half - o) / d
             t2 = (self.half - o) / d
-        t1 = np.where(np.abs(d) < 1e-12, np.where(np.abs(o) <= self.half, -np.inf, np.inf), t1)
-        t2 = np.where(np.abs(d) < 1e-12, np.where(np.abs(o) <= self.half, np.inf, -np.inf), t2)
-        tmin = np.minimum(t1, t2).max(axis=1)
-        tmax = np.maximum(t1, t2).min(axis=1)
+        lo, hi = np.minimum(t1, t2), np.maximum(t1, t2)
+        par = np.abs(d) < 1e-12  # parallel to a slab: inside it always, outside never
+        inside = np.abs(o) <= self.half
+        lo = np.where(par, np.where(inside, -np.inf, np.inf), lo)
+        hi = np.where(par, np.where(inside, np.inf, -np.inf), hi)
+        tmin = lo.max(axis=1)
+        tmax = hi.min(axis=1)
         return np.asarray((tmax >= tmin) & (tmax > 1e-6) & (tmin < 1.0 - 1e-4))
 
 

@@ -1,0 +1,140 @@
+"""Scene files: built-ins load and show what they promise; bad files fail with clear errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from markerservo.errors import MarkerServoError
+from markerservo.markers import Detector
+from markerservo.sim import World
+from markerservo.sim.scenes import list_scenes, load_scene
+
+GOOD = """
+name: mine
+robots:
+  tb3: {type: turtlebot3_burger, pose: [0, 0, 0], controlled: true}
+cameras:
+  front:
+    robot: tb3
+    mount: {x: 0.04, z: 0.1}
+    intrinsics: {width: 320, height: 240, hfov_deg: 60}
+markers:
+  - {id: 3, size: 0.1, upright: {x: 1.0, y: 0.0, z: 0.1, facing_deg: 180}}
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "scene.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def edited(**changes: object) -> str:
+    data = yaml.safe_load(GOOD)
+    for path, value in changes.items():
+        node = data
+        keys = path.split("__")
+        for k in keys[:-1]:
+            node = node[int(k)] if isinstance(node, list) else node[k]
+        last = keys[-1]
+        if value is None:
+            del node[last]
+        else:
+            node[last] = value
+    return yaml.safe_dump(data)
+
+
+def test_builtin_scenes_listed_and_load() -> None:
+    names = list_scenes()
+    for n in ("chase", "chase_moving", "search", "robomaster_pick", "overhead_arena"):
+        assert n in names
+        load_scene(n)
+
+
+def test_user_scene_file_loads(tmp_path: Path) -> None:
+    world = World.from_scene(write(tmp_path, GOOD), seed=1)
+    obs = world.step()
+    assert [d.id for d in Detector().detect(obs.images["front"])] == [3]
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        (
+            edited(robots__tb3__type="tortoisebot"),
+            "robots.tb3.type: unknown robot type 'tortoisebot'",
+        ),
+        (edited(markers__0__id=250), "markers[0].id: marker id 250 is not in DICT_5X5_250"),
+        (edited(markers__0__size=-0.1), "markers[0].size: must be positive"),
+        (edited(cameras__front__intrinsics=None), "cameras.front.intrinsics: missing intrinsics"),
+        (
+            edited(cameras__front__intrinsics={"hfov_deg": 60}),
+            "cameras.front.intrinsics: missing intrinsics: width and height",
+        ),
+        (
+            edited(markers__0__dictionary="DICT_9X9_1"),
+            "markers[0].dictionary: unknown marker dictionary",
+        ),
+        (edited(cameras__front__robot="r2d2"), "cameras.front.robot: no robot named 'r2d2'"),
+        (edited(colour="red"), "colour: unknown key"),
+        (edited(cameras__front__effects={"noise": 2}), "cameras.front.effects: unknown effect"),
+    ],
+)
+def test_validation_names_file_and_field(tmp_path: Path, text: str, needle: str) -> None:
+    p = write(tmp_path, text, "bad_scene.yaml")
+    with pytest.raises(MarkerServoError) as exc:
+        load_scene(p)
+    msg = str(exc.value)
+    assert msg.startswith("bad_scene.yaml: ")
+    assert needle in msg
+
+
+def test_not_yaml(tmp_path: Path) -> None:
+    p = write(tmp_path, "robots: [unclosed\n  : {", "broken.yaml")
+    with pytest.raises(MarkerServoError, match=r"broken.yaml: not a valid YAML file"):
+        load_scene(p)
+    p = write(tmp_path, "- just\n- a list\n", "list.yaml")
+    with pytest.raises(MarkerServoError, match=r"list.yaml: a scene file must be a YAML mapping"):
+        load_scene(p)
+    png = tmp_path / "image.yaml"
+    png.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\xff\xfe")
+    with pytest.raises(MarkerServoError, match=r"image.yaml: not a valid YAML file"):
+        load_scene(png)
+
+
+def test_unknown_scene_name() -> None:
+    with pytest.raises(MarkerServoError, match=r"built-in scenes: .*chase"):
+        load_scene("no_such_scene")
+
+
+def test_overrides_are_merged() -> None:
+    world = World.from_scene(
+        "chase", overrides={"cameras": {"front": {"fps": 15, "effects": {"noise_sigma": 0}}}}
+    )
+    assert world.dt == pytest.approx(1 / 15)
+    assert world.cameras["front"].effects.noise_sigma == 0
+
+
+def test_seed_scenes_show_their_markers() -> None:
+    det = Detector("DICT_5X5_250")
+    expect = {
+        "chase": {"front": [0]},
+        "overhead_arena": {"overhead": [0, 1]},
+        "robomaster_pick": {"arm": [55, 56, 57]},
+        "search": {"front": []},
+    }
+    for name, cams in expect.items():
+        world = World.from_scene(name, seed=0)
+        for cam, ids in cams.items():
+            img = world.render_camera(cam)
+            assert [d.id for d in det.detect(img)] == ids, (name, cam)
+            assert [v.id for v in world.visible_markers(cam)] == ids
+    rm = World.from_scene("robomaster_pick")
+    assert rm.controlled == "robomaster"
+    assert rm.cameras["arm"].T_base_cam is not None
+    oa = World.from_scene("overhead_arena")
+    assert oa.cameras["overhead"].model.model == "fisheye"
+    assert oa.cameras["overhead"].T_world_cam is not None and oa.cameras["overhead"].robot is None
