@@ -234,3 +234,13 @@ def test_throttle_forgets_the_oldest_keys_beyond_its_bound() -> None:
         assert th.check(key, 0.0) == 0
     assert th.check("a", 1.0) == 0  # "a" was forgotten, so it is reported again
     assert th.check("c", 1.0) is None
+
+
+def test_nav2_rotation_for_the_raw_marker_frame_matches_r_marker_dock() -> None:
+    # docs/ros.md: with dock_frame 'marker', Nav2's external_detection_rotation_pitch=-pi/2,
+    # roll=+pi/2 (tf2 setEuler(yaw about Y, pitch about X, roll about Z)) gives our dock axes.
+    from markerservo.pose import rot_x, rot_y, rot_z
+
+    np.testing.assert_allclose(
+        rot_y(0.0) @ rot_x(-math.pi / 2) @ rot_z(math.pi / 2), R_MARKER_DOCK, atol=1e-12
+    )
