@@ -133,9 +133,17 @@ def test_user_errors_are_one_line(
     assert err.strip().count("\n") == 0 and err.startswith("error:")
 
 
-def test_python_dash_m_subprocess(ros_file: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("launcher", ["python -m", "console script"])
+def test_real_subprocess(ros_file: Path, tmp_path: Path, launcher: str) -> None:
     root = Path(__file__).resolve().parents[1]
-    cmd = [sys.executable, "-m", "markerservo", "camera", "show", str(ros_file), "--json"]
+    if launcher == "python -m":
+        prefix = [sys.executable, "-m", "markerservo"]
+    else:
+        script = Path(sys.executable).parent / "markerservo"
+        if not script.exists():
+            pytest.skip(f"{script} is not installed (pip install -e . creates it)")
+        prefix = [str(script)]
+    cmd = [*prefix, "camera", "show", str(ros_file), "--json"]
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=root, timeout=60, check=False)
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout) == load_camera(ros_file).to_dict()
