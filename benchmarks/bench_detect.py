@@ -14,6 +14,7 @@ import argparse
 import statistics
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
@@ -59,10 +60,31 @@ def real_frames() -> list[np.ndarray]:
     return [cv2.imread(str(p)) for p in sorted(REAL.glob("*.png"))]
 
 
-def bench(frames: list[np.ndarray], dictionary: str, reps: int) -> tuple[float, float, int, int]:
+def _raw_call(dictionaries: list[str]) -> Callable[[np.ndarray], int]:
+    """OpenCV's own detector, the way one would call it without markerservo."""
+    raw = cv2.aruco.ArucoDetector(get_dictionary(dictionaries[0]), default_parameters())
+    if len(dictionaries) == 1:
+
+        def one(f: np.ndarray) -> int:
+            _c, ids, _r = raw.detectMarkers(f)
+            return 0 if ids is None else len(ids)
+
+        return one
+    raw.setDictionaries([get_dictionary(d) for d in dictionaries])
+
+    def multi(f: np.ndarray) -> int:
+        _c, ids, _r, _k = raw.detectMarkersMultiDict(f)
+        return 0 if ids is None else len(ids)
+
+    return multi
+
+
+def bench(
+    frames: list[np.ndarray], dictionaries: list[str], reps: int
+) -> tuple[float, float, int, int]:
     """(sum of median wrapper times, sum of median raw times, wrapper ids, raw ids)."""
-    wrapper = Detector(dictionary)
-    raw = cv2.aruco.ArucoDetector(get_dictionary(dictionary), default_parameters())
+    wrapper = Detector(dictionaries)
+    raw = _raw_call(dictionaries)
     t_wrap: list[list[float]] = [[] for _ in frames]
     t_raw: list[list[float]] = [[] for _ in frames]
     n_wrap = n_raw = 0
@@ -77,10 +99,10 @@ def bench(frames: list[np.ndarray], dictionary: str, reps: int) -> tuple[float, 
                     t_wrap[i].append(dt)
                     n_wrap += len(dets) if rep == 0 else 0
                 else:
-                    _c, ids, _r = raw.detectMarkers(f)
+                    n = raw(f)
                     dt = time.perf_counter() - t0
                     t_raw[i].append(dt)
-                    n_raw += (0 if ids is None else len(ids)) if rep == 0 else 0
+                    n_raw += n if rep == 0 else 0
     med_w = sum(statistics.median(t) for t in t_wrap)
     med_r = sum(statistics.median(t) for t in t_raw)
     return med_w, med_r, n_wrap, n_raw
@@ -91,16 +113,19 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=30)
     args = ap.parse_args()
     cv2.setNumThreads(1)  # the machine is shared; one thread keeps the two calls comparable
-    suites = [("rendered 5X5_250", rendered_frames(), "DICT_5X5_250")]
+    rendered = rendered_frames()
+    suites = [("rendered 5X5_250", rendered, ["DICT_5X5_250"])]
     real = real_frames()
     if real:
-        suites.append(("real apriltag_36h11", real, "DICT_APRILTAG_36h11"))
+        suites.append(("real apriltag_36h11", real, ["DICT_APRILTAG_36h11"]))
     else:
         print(f"(real photos not found at {REAL}; rendered frames only)")
+    both = ["DICT_5X5_250", "DICT_APRILTAG_36h11"]
+    suites.append(("all, 2 dicts in 1 pass", rendered + real, both))
     print(f"OpenCV {cv2.__version__}, {args.reps} repetitions, interleaved")
     tot_w = tot_r = 0.0
-    for name, frames, dictionary in suites:
-        w, r, nw, nr = bench(frames, dictionary, args.reps)
+    for name, frames, dictionaries in suites:
+        w, r, nw, nr = bench(frames, dictionaries, args.reps)
         tot_w, tot_r = tot_w + w, tot_r + r
         print(
             f"{name:22s} {len(frames):3d} frames  Detector {1e3 * w / len(frames):7.3f} ms/frame"

@@ -134,9 +134,10 @@ class Annotator:
     def write(self, res: FrameResult) -> None:
         from markerservo.draw import draw_detections
 
-        img = draw_detections(
-            res.frame.image, res.detections, list(res.poses.values()), self.camera
-        )
+        image = res.frame.image
+        if image.dtype == np.uint16:  # the detector's scaling, so 12-bit data stays visible
+            image = (image >> max(0, int(image.max()).bit_length() - 8)).astype(np.uint8)
+        img = draw_detections(image, res.detections, list(res.poses.values()), self.camera)
         if self.video is not None:
             self.video.write(img)
         else:
