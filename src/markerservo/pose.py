@@ -101,7 +101,7 @@ class MarkerSizes:
     """Marker edge length (m) by id: a default, exact overrides, then inclusive id ranges.
 
     The size is the edge of the black square (the marker's outer black border), not the
-    printed paper with its white quiet zone.
+    printed paper with its white quiet zone: see docs/marker_size.png.
     """
 
     default: float = 0.05
