@@ -583,6 +583,17 @@ BAD_ROS = [
         OST_YAML.replace("plumb_bob", "equidistant"),
         "fisheye distortion needs 4 coefficients",
     ),
+    (
+        "inf width",
+        OST_YAML.replace("image_width: 640", "image_width: .inf"),
+        "image_width must be a positive integer",
+    ),
+    (
+        "huge int",
+        OST_YAML.replace("244.09275", "1" + "0" * 400, 1),
+        r"camera_matrix.data\[0\] is 1000.*out of range",
+    ),
+    ("5000 digits", OST_YAML.replace("244.09275", "1" * 5000, 1), "is not valid YAML"),
 ]
 
 
@@ -635,6 +646,7 @@ def test_malformed_json(tmp_path: Path) -> None:
         "trunc.json": (json.dumps(good)[:40], "is not valid JSON"),
         "list.json": ("[1, 2, 3]", "JSON must be an object"),
         "model.json": (json.dumps({**good, "model": "omni"}), "unknown distortion_model 'omni'"),
+        "digits.json": ('{"K": ' + "9" * 5000 + "}", "is not valid JSON"),
     }
     for name, (text, message) in cases.items():
         with pytest.raises(MarkerServoError, match=rf"{name}: .*{message}"):

@@ -140,7 +140,7 @@ class _NoAliasLoader(yaml.SafeLoader):
 def _load_yaml(text: str, path: Path) -> Any:
     try:
         docs = [d for d in yaml.load_all(text, Loader=_NoAliasLoader) if d is not None]
-    except yaml.YAMLError as exc:
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: e.g. a 5000-digit integer
         why = " ".join(str(exc).replace('"<unicode string>", ', "").split())
         raise _err(path, f"is not valid YAML: {why}") from None
     except RecursionError:
@@ -246,6 +246,8 @@ def _normalise_keys(doc: Mapping[Any, Any]) -> dict[str, Any]:
 def _number(value: Any, label: str) -> float:
     if isinstance(value, bool) or value is None:
         raise MarkerServoError(f"{label} is {value!r}, not a number")
+    if isinstance(value, int) and abs(value) > 2**63:
+        raise MarkerServoError(f"{label} is {str(value)[:20]}..., out of range")
     if isinstance(value, int | float | np.integer | np.floating):
         return float(value)
     if isinstance(value, str):
@@ -298,7 +300,7 @@ def _ros_matrix(value: Any, label: str) -> NDArray[np.float64]:
 
 def _count(value: Any, label: str) -> int:
     v = _number(value, label)
-    if v != int(v) or v < 0:
+    if not math.isfinite(v) or v != int(v) or v < 0:
         raise MarkerServoError(f"{label} must be a non-negative integer, got {value!r}")
     return int(v)
 
@@ -323,7 +325,7 @@ def _size(value: Any, label: str) -> int | None:
     if value is None:
         return None
     v = _number(value, label)
-    if v != int(v) or v < 0:
+    if not math.isfinite(v) or v != int(v) or v < 0:
         raise MarkerServoError(f"{label} must be a positive integer, got {value!r}")
     return int(v) or None  # ROS writes 0 for "not set"
 
@@ -466,7 +468,7 @@ def _opencv_yaml_doc(path: Path, text: str) -> Any:
         docs = [
             d for d in yaml.load_all("\n".join(lines), Loader=_OpenCVYamlLoader) if d is not None
         ]
-    except yaml.YAMLError as exc:
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: e.g. a 5000-digit integer
         why = " ".join(str(exc).replace('"<unicode string>", ', "").split())
         raise _err(path, f"is not valid OpenCV FileStorage YAML: {why}") from None
     except RecursionError:
@@ -582,6 +584,8 @@ def _read_json(path: Path, text: str) -> tuple[CameraModel, str]:
         raise _err(
             path, f"is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}"
         ) from None
+    except ValueError as exc:  # e.g. an integer longer than Python's 4300-digit limit
+        raise _err(path, f"is not valid JSON: {exc}") from None
     except RecursionError:
         raise _err(path, "JSON is nested too deeply to be a calibration file") from None
     if not isinstance(doc, dict) or "K" not in doc:
