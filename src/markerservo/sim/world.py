@@ -9,6 +9,7 @@ seconds later. Behaviours see images and noisy odometry; ``truth()`` is for eval
 
 from __future__ import annotations
 
+import bisect
 import math
 import time as _time
 from collections.abc import Mapping
@@ -307,30 +308,84 @@ def _box_footprint(b: BoxSpec, x: float, y: float, yaw: float) -> Footprint:
     return Footprint(b.name, x, y, yaw, hx=b.size[0] / 2, hy=b.size[1] / 2)
 
 
-def _path_point(path: Mat, speed: float, mode: str, t: float) -> Mat:
-    """Position along a polyline after travelling speed * t (loop, pingpong, once)."""
-    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    if mode == "loop":
-        closing = float(np.linalg.norm(path[0] - path[-1]))
-        if closing > 1e-9:
-            path = np.vstack([path, path[:1]])
-            seg = np.append(seg, closing)
-    total = float(seg.sum())
-    if total <= 0:
-        return np.asarray(path[0], dtype=np.float64)
-    s = speed * t
-    if mode == "loop":
-        s %= total
-    elif mode == "pingpong":
-        s %= 2 * total
-        if s > total:
-            s = 2 * total - s
-    else:
-        s = min(s, total)
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    k = int(np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1))
-    a = (s - cum[k]) / seg[k] if seg[k] > 0 else 0.0
-    return np.asarray(path[k] + a * (path[k + 1] - path[k]), dtype=np.float64)
+@dataclass(frozen=True, eq=False)
+class _Polyline:
+    """A motion path with its arc lengths precomputed (evaluated every frame)."""
+
+    points: Mat
+    cum: tuple[float, ...]
+    mode: str
+    speed: float
+
+    @staticmethod
+    def of(path: Mat, speed: float, mode: str) -> _Polyline:
+        pts = np.asarray(path, dtype=np.float64)
+        if mode == "loop" and float(np.linalg.norm(pts[0] - pts[-1])) > 1e-9:
+            pts = np.vstack([pts, pts[:1]])
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        cum = (0.0, *np.cumsum(seg).tolist())
+        return _Polyline(pts, cum, mode, float(speed))
+
+    def at(self, t: float) -> Mat:
+        """Position after travelling speed * t (loop, pingpong, once)."""
+        total = self.cum[-1]
+        if total <= 0:
+            return self.points[0].copy()
+        s = self.speed * t
+        if self.mode == "loop":
+            s %= total
+        elif self.mode == "pingpong":
+            s %= 2 * total
+            if s > total:
+                s = 2 * total - s
+        else:
+            s = min(s, total)
+        k = min(max(bisect.bisect_right(self.cum, s) - 1, 0), len(self.cum) - 2)
+        seg = self.cum[k + 1] - self.cum[k]
+        a = (s - self.cum[k]) / seg if seg > 0 else 0.0
+        p0, p1 = self.points[k], self.points[k + 1]
+        return np.asarray(p0 + a * (p1 - p0))
+
+
+@dataclass(eq=False)
+class _VisibilityJob:
+    camera: SimCamera
+    T_world_cam: Mat
+    markers: list[tuple[int, float, str | None, Mat]]
+    occluders: list[_Obb]
+    result: list[VisibleMarker] | None = None
+
+    def solve(self) -> list[VisibleMarker]:
+        if self.result is not None:
+            return self.result
+        cam = self.camera
+        T_cw = _inv(self.T_world_cam)
+        origin = self.T_world_cam[:3, 3]
+        w, h = cam.model.size
+        out = []
+        for mid, size, mount, T_wm in self.markers:
+            T_cm = T_cw @ T_wm
+            if float(T_cm[:3, 2] @ T_cm[:3, 3]) >= 0:
+                continue  # seen from behind
+            hs = size / 2
+            obj = np.array([[-hs, hs, 0], [hs, hs, 0], [hs, -hs, 0], [-hs, -hs, 0], [0, 0, 0.0]])
+            pc = obj @ T_cm[:3, :3].T + T_cm[:3, 3]
+            if (pc[:, 2] <= 0.01).any():
+                continue
+            px = cam.model.project(pc[:4])
+            inside = (
+                (px >= -0.5).all() and (px[:, 0] <= w - 0.5).all() and (px[:, 1] <= h - 0.5).all()
+            )
+            if not (np.isfinite(px).all() and inside):
+                continue
+            pw = obj @ T_wm[:3, :3].T + T_wm[:3, 3]
+            skip = {mount, cam.robot}
+            if any(o.blocks(origin, pw).any() for o in self.occluders if o.name not in skip):
+                continue
+            out.append(VisibleMarker(mid, px, T_cm))
+        out.sort(key=lambda v: v.id)
+        self.result = out
+        return out
 
 
 # --- the world ------------------------------------------------------------------------------
@@ -373,13 +428,18 @@ class World:
             b.name: _Object(b, b.center[0], b.center[1], b.z0, b.yaw) for b in scene.objects
         }
         self._markers: dict[int, MarkerSpec] = {m.id: m for m in scene.markers}
+        self._paths = {
+            m.id: _Polyline.of(m.motion.path, m.motion.speed, m.motion.mode)
+            for m in scene.markers
+            if m.motion is not None
+        }
         self._marker_override: dict[int, Mat] = {}
         self._hidden: set[int] = set()
         self._steps = 0
         self._tick = 0
         self.time = 0.0
-        self._pending: list[tuple[float, str, float, Image, list[VisibleMarker]]] = []
-        self._visible: dict[str, list[VisibleMarker]] = {}
+        self._pending: list[tuple[float, str, float, Image, _VisibilityJob]] = []
+        self._visible: dict[str, _VisibilityJob] = {}
         self._visible_stamp: dict[str, float] = {}
         self._wall_start = _time.monotonic()
         self._build_static()
@@ -491,7 +551,7 @@ class World:
         T = m.pose
         if m.motion is not None:
             T = T.copy()
-            T[:3, 3] = _path_point(m.motion.path, m.motion.speed, m.motion.mode, t)
+            T[:3, 3] = self._paths[m.id].at(t)
         if m.mount is None:
             return T
         if m.mount in self._robots:
@@ -582,38 +642,19 @@ class World:
     def visible_markers(self, name: str, t: float | None = None) -> list[VisibleMarker]:
         """Markers fully in view of a camera at ``t``: in front, facing it, all four corners
         inside the image, and no corner or the centre hidden behind a body."""
-        t = self.time if t is None else t
-        cam = self.cameras[name]
+        return self._visibility_job(name, self.time if t is None else t).solve()
+
+    def _visibility_job(self, name: str, t: float) -> _VisibilityJob:
+        """Everything visibility needs at ``t``, kept so that it is solved only if asked."""
         poses = self._robot_poses(t)
-        T_wc = self.camera_pose(name, t)
-        T_cw = _inv(T_wc)
-        origin = T_wc[:3, 3]
-        w, h = cam.model.size
-        occ = self._occluders(t, poses)
-        out = []
-        for m in self._markers.values():
-            if m.id in self._hidden:
-                continue
-            T_wm = self._marker_T(m, t, poses)
-            T_cm = T_cw @ T_wm
-            if float(np.dot(T_cm[:3, 2], T_cm[:3, 3])) >= 0:
-                continue  # seen from behind
-            hs = m.size / 2
-            obj = np.array([[-hs, hs, 0], [hs, hs, 0], [hs, -hs, 0], [-hs, -hs, 0], [0, 0, 0.0]])
-            pc = obj @ T_cm[:3, :3].T + T_cm[:3, 3]
-            if np.any(pc[:, 2] <= 0.01):
-                continue
-            px = cam.model.project(pc[:4])
-            if not np.all(np.isfinite(px)) or np.any(px < -0.5) or np.any(px[:, 0] > w - 0.5) \
-                    or np.any(px[:, 1] > h - 0.5):  # fmt: skip
-                continue
-            pw = obj @ T_wm[:3, :3].T + T_wm[:3, 3]
-            skip = {m.mount, cam.robot}
-            if any(np.any(o.blocks(origin, pw)) for o in occ if o.name not in skip):
-                continue
-            out.append(VisibleMarker(m.id, px, T_cm))
-        out.sort(key=lambda v: v.id)
-        return out
+        markers = [
+            (m.id, m.size, m.mount, self._marker_T(m, t, poses))
+            for m in self._markers.values()
+            if m.id not in self._hidden
+        ]
+        return _VisibilityJob(
+            self.cameras[name], self.camera_pose(name, t), markers, self._occluders(t, poses)
+        )
 
     # --- rendering -------------------------------------------------------------------------
     def render_camera(self, name: str, t: float | None = None, effects: bool = True) -> Image:
@@ -693,7 +734,7 @@ class World:
         for tc, name in captures:
             self._advance(tc, contacts)
             img = self.render_camera(name, tc)
-            vis = self.visible_markers(name, tc)
+            vis = self._visibility_job(name, tc)
             cam = self.cameras[name]
             self._pending.append((tc + cam.latency, name, tc, img, vis))
         self._advance(t_end, contacts)
@@ -874,7 +915,7 @@ class World:
             marker_poses={
                 i: T for i, T in self.marker_poses(self.time).items() if i not in self._hidden
             },
-            visible={k: list(v) for k, v in self._visible.items()},
+            visible={k: job.solve() for k, job in self._visible.items()},
             visible_stamps=dict(self._visible_stamp),
             held={n: r.holding for n, r in self._robots.items() if r.model.gripper},
             collisions={n: r.collision_count for n, r in self._robots.items()},
