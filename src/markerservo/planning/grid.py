@@ -24,6 +24,7 @@ from typing import Any, Literal
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
 from markerservo.camera import CameraModel
 from markerservo.errors import MarkerServoError
@@ -78,8 +79,9 @@ class OccupancyGrid:
         """Nx2 (row, col) -> Nx2 pixel (u, v) of the cell centres in the view image."""
         rc = np.asarray(cells, dtype=np.float64).reshape(-1, 2)
         if self.kind == "image":
+            # OpenCV pixel centres are integers, so a k-pixel cell's centre is (c + 0.5) k - 0.5.
             return np.column_stack(
-                [(rc[:, 1] + 0.5) * self.cell_px, (rc[:, 0] + 0.5) * self.cell_px]
+                [(rc[:, 1] + 0.5) * self.cell_px - 0.5, (rc[:, 0] + 0.5) * self.cell_px - 0.5]
             )
         return self.ground.ground_to_pixel(self.cell_to_ground(rc), self.camera)
 
@@ -100,7 +102,10 @@ class OccupancyGrid:
         px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
         if self.kind == "image":
             return np.column_stack(
-                [np.floor(px[:, 1] / self.cell_px), np.floor(px[:, 0] / self.cell_px)]
+                [
+                    np.floor((px[:, 1] + 0.5) / self.cell_px),
+                    np.floor((px[:, 0] + 0.5) / self.cell_px),
+                ]
             ).astype(np.int64)
         return self.ground_to_cell(self.ground.pixel_to_ground(px, self.camera))
 
@@ -139,7 +144,7 @@ class OccupancyGrid:
         rows, cols = self.shape
         rr, cc = np.mgrid[0 : rows + 1, 0 : cols + 1]
         if self.kind == "image":
-            px = np.stack([cc * self.cell_px, rr * self.cell_px], axis=-1).astype(np.float64)
+            px = np.stack([cc * self.cell_px - 0.5, rr * self.cell_px - 0.5], axis=-1)
             return np.asarray(px)
         xy = np.column_stack(
             [self.x_min + cc.ravel() * self.cell_m, self.y_max - rr.ravel() * self.cell_m]
@@ -162,29 +167,48 @@ class OccupancyGrid:
         return replace(self, blocked=blocked)
 
 
+def _pool_mean(mask: NDArray[Any], k: int, rows: int, cols: int) -> FloatArray:
+    """Fraction of non-zero pixels in each k x k block of a HxW mask (zero-padded to
+    rows*k x cols*k): an integer-factor INTER_AREA resize is exactly that box mean."""
+    m = (np.asarray(mask) > 0).astype(np.float32)
+    h, w = m.shape[:2]
+    if (h, w) != (rows * k, cols * k):
+        pad = np.zeros((rows * k, cols * k), dtype=np.float32)
+        hh, ww = min(h, rows * k), min(w, cols * k)
+        pad[:hh, :ww] = m[:hh, :ww]
+        m = pad
+    if k == 1:
+        return m.astype(np.float64)
+    return np.asarray(cv2.resize(m, (cols, rows), interpolation=cv2.INTER_AREA), np.float64)
+
+
 def _pool_any(mask: NDArray[Any], k: int, rows: int, cols: int) -> BoolGrid:
     """Max-pool a HxW mask into rows x cols blocks of k x k (padding with zeros)."""
-    pad = np.zeros((rows * k, cols * k), dtype=bool)
-    h, w = min(mask.shape[0], rows * k), min(mask.shape[1], cols * k)
-    pad[:h, :w] = mask[:h, :w] > 0
-    return np.asarray(pad.reshape(rows, k, cols, k).any(axis=(1, 3)))
+    return np.asarray(_pool_mean(mask, k, rows, cols) > 0)
 
 
-def _pool_mean(mask: NDArray[Any], k: int, rows: int, cols: int) -> FloatArray:
-    pad = np.zeros((rows * k, cols * k), dtype=np.float64)
-    h, w = min(mask.shape[0], rows * k), min(mask.shape[1], cols * k)
-    pad[:h, :w] = mask[:h, :w] > 0
-    return np.asarray(pad.reshape(rows, k, cols, k).mean(axis=(1, 3)))
+def _distance_px(obstacles: NDArray[Any], points: NDArray[Any]) -> FloatArray:
+    """Euclidean distance (px) from each (u, v) point to the nearest obstacle pixel centre;
+    0 on an obstacle, inf when there is none.
 
-
-def _distance_px(obstacles: NDArray[Any]) -> FloatArray:
-    """Euclidean distance (px) from every pixel to the nearest obstacle pixel; inf if none."""
-    if not np.any(obstacles):
-        return np.full(obstacles.shape, np.inf)
-    free = np.where(obstacles > 0, 0, 255).astype(np.uint8)
-    return np.asarray(
-        cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE), dtype=np.float64
-    )
+    Few queries on a big frame (an image grid's cell centres): a k-d tree of the obstacles'
+    boundary pixels (only they can be nearest to a free point) beats a full-frame distance
+    transform. Many queries on a small raster (a floor grid): the exact distance transform.
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    _, ob = cv2.threshold(np.asarray(obstacles, dtype=np.uint8), 0, 255, cv2.THRESH_BINARY)
+    h, w = ob.shape
+    if not cv2.countNonZero(ob):
+        return np.full(pts.shape[0], np.inf)
+    ui = np.clip(np.rint(pts[:, 0]).astype(np.int64), 0, w - 1)
+    vi = np.clip(np.rint(pts[:, 1]).astype(np.int64), 0, h - 1)
+    if pts.shape[0] * 200 > ob.size:
+        dt = cv2.distanceTransform(255 - ob, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        return np.asarray(dt[vi, ui], dtype=np.float64)
+    edge = cv2.subtract(ob, cv2.erode(ob, np.ones((3, 3), np.uint8)))
+    tree = cKDTree(np.asarray(cv2.findNonZero(edge), dtype=np.float64).reshape(-1, 2))
+    dist, _ = tree.query(pts)
+    return np.asarray(np.where(ob[vi, ui] > 0, 0.0, dist), dtype=np.float64)
 
 
 def grid_from_image_mask(
@@ -194,12 +218,14 @@ def grid_from_image_mask(
     cell_px: int = 40,
     inflation_m: float = 0.155,
     valid: NDArray[Any] | None = None,
+    bounds: tuple[float, float, float, float] | None = None,
 ) -> OccupancyGrid:
     """Seed 002 step 3: cells of ``cell_px`` pixels over the view image.
 
     ``valid`` (optional, 255 = real image content) marks the black borders an undistortion
     leaves; a cell with less than half valid pixels, or whose centre does not see the
-    floor, is ``unknown``.
+    floor, is ``unknown``; so is a cell whose centre lies outside the floor ``bounds``
+    (x_min, y_min, x_max, y_max), when given.
     """
     if int(cell_px) != cell_px or cell_px < 1:
         raise MarkerServoError(f"cell size in pixels must be a positive integer, got {cell_px}")
@@ -210,7 +236,7 @@ def grid_from_image_mask(
     valid_arr = np.full((h, w), 255, np.uint8) if valid is None else np.asarray(valid)
     seen = _pool_mean(valid_arr, k, rows, cols) >= 0.5
     rr, cc = np.mgrid[0:rows, 0:cols]
-    centres = np.column_stack([(cc.ravel() + 0.5) * k, (rr.ravel() + 0.5) * k])
+    centres = np.column_stack([(cc.ravel() + 0.5) * k - 0.5, (rr.ravel() + 0.5) * k - 0.5])
     # Floor size of one pixel at each cell centre: sqrt |det J| of the pixel -> floor map.
     g0 = ground.pixel_to_ground(centres, camera)
     gu = ground.pixel_to_ground(centres + np.array([1.0, 0.0]), camera)
@@ -218,11 +244,15 @@ def grid_from_image_mask(
     a, b = gu - g0, gv - g0
     mpp = np.sqrt(np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])).reshape(rows, cols)
     floor_seen = np.isfinite(mpp)
-    dist = _distance_px(mask)
-    ui = np.clip(centres[:, 0].astype(np.int64), 0, w - 1)
-    vi = np.clip(centres[:, 1].astype(np.int64), 0, h - 1)
-    clearance = dist[vi, ui].reshape(rows, cols) * np.where(floor_seen, mpp, 0.0)
+    # Pixel centres sit at integer coordinates: the cell centre (c + 0.5) k is between them.
+    dist = _distance_px(mask, centres).reshape(rows, cols)
+    clearance = dist * np.where(floor_seen, mpp, 0.0)
     unknown = ~seen | ~floor_seen
+    if bounds is not None:
+        x0, y0, x1, y1 = bounds
+        gx, gy = g0[:, 0].reshape(rows, cols), g0[:, 1].reshape(rows, cols)
+        with np.errstate(invalid="ignore"):
+            unknown |= ~((gx >= x0) & (gx <= x1) & (gy >= y0) & (gy <= y1))
     cell_m = float(np.median(mpp[floor_seen]) * k) if np.any(floor_seen) else 0.0
     grid = OccupancyGrid(
         kind="image",
@@ -342,9 +372,10 @@ def grid_from_ground(
     )
     occupied = _pool_any(fine, k, rows, cols)
     unknown = _pool_mean(fine_valid, k, rows, cols) < 0.5
-    dist = _distance_px(fine) * res
     c = k // 2
-    clearance = np.asarray(dist[c::k, c::k][:rows, :cols])
+    rr, cc = np.mgrid[0:rows, 0:cols]
+    centres = np.column_stack([(cc.ravel() * k + c), (rr.ravel() * k + c)]).astype(np.float64)
+    clearance = _distance_px(fine, centres).reshape(rows, cols) * res
     grid = OccupancyGrid(
         kind="ground",
         occupied=occupied,

@@ -180,7 +180,7 @@ class OverheadMapper:
     robot_marker_height: float = TURTLEBOT3_BURGER_HEIGHT
     target_marker_height: float = 0.0
     ground: GroundPlane | None = None
-    bounds: tuple[float, float, float, float] | None = None  # floor grid extent (m)
+    bounds: tuple[float, float, float, float] | None = None  # arena (x0, y0, x1, y1), m
     undistort_scale: float = 1.0  # < 1 keeps more of a fish-eye's field in the view
     open_px: int = 3
     close_px: int = 7
@@ -216,6 +216,8 @@ class OverheadMapper:
             cv2.erode(valid, np.ones((3, 3), np.uint8)), np.uint8
         )
         self._estimated: GroundPlane | None = None
+        # A distortion-free lens needs no remap (the view is the camera itself).
+        self._identity = not np.any(self.camera.dist) and self.undistort_scale == 1.0
 
     @property
     def inflation_m(self) -> float:
@@ -231,6 +233,8 @@ class OverheadMapper:
                 f"image is {img.shape[1]}x{img.shape[0]} but the camera is {w}x{h}; "
                 "use the matching calibration or camera.rescale(w, h)"
             )
+        if self._identity:
+            return np.asarray(img)
         return np.asarray(cv2.remap(img, self._m1, self._m2, cv2.INTER_LINEAR))
 
     def ground_for(self, detections: Sequence[Detection]) -> tuple[GroundPlane | None, str]:
@@ -331,7 +335,13 @@ class OverheadMapper:
                 )
             else:
                 grid = grid_from_image_mask(
-                    mask, self.view, ground, self.cell_px, self.inflation_m, self._valid
+                    mask,
+                    self.view,
+                    ground,
+                    self.cell_px,
+                    self.inflation_m,
+                    self._valid,
+                    self.bounds,
                 )
         return ArenaMap(
             image=view_img,

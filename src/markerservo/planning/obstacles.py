@@ -131,11 +131,11 @@ def obstacle_mask(
     if close_px > 1:
         mask = np.asarray(cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _ellipse(close_px)), np.uint8)
     if min_area_px > 0:
-        _n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-        small = np.flatnonzero(stats[:, cv2.CC_STAT_AREA] < min_area_px)
-        small = small[small > 0]
-        if small.size:
-            mask[np.isin(labels, small)] = 0
+        # Outer contours are much cheaper than connectedComponentsWithStats on a full frame.
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        small = [c for c in contours if cv2.contourArea(c) < min_area_px]
+        if small:
+            cv2.drawContours(mask, small, -1, 0, thickness=cv2.FILLED)
     polys = [
         np.round(np.asarray(p, dtype=np.float64)).astype(np.int32).reshape(-1, 1, 2)
         for p in exclude_polygons
