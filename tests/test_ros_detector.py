@@ -39,6 +39,29 @@ def _msgs() -> Any:
     return PoseArray, PoseStamped, CameraInfo, CompressedImage, Image, String, MarkerArray
 
 
+def _diagnostics_type() -> Any:
+    """DiagnosticArray where diagnostic_msgs is installed, else the JSON String fallback."""
+    try:
+        from diagnostic_msgs.msg import DiagnosticArray
+    except ImportError:
+        from std_msgs.msg import String
+
+        return String
+    return DiagnosticArray
+
+
+def _diag_fields(msg: Any) -> dict[str, Any]:
+    if hasattr(msg, "data"):
+        return dict(json.loads(msg.data))
+    out: dict[str, Any] = {}
+    for kv in msg.status[0].values:
+        try:
+            out[kv.key] = json.loads(kv.value)
+        except ValueError:
+            out[kv.key] = kv.value
+    return out
+
+
 def _position(pose: Any) -> np.ndarray:
     return np.array([pose.position.x, pose.position.y, pose.position.z])
 
@@ -90,7 +113,7 @@ def test_poses_markers_dock_and_annotated_image_under_a_namespace(tmp_path: Path
         vis = tn.collect(MarkerArray, "/robot1/markers/visualization")
         annotated = tn.collect(Image, "/robot1/markers/image_annotated")
         detections = tn.collect(String, "/robot1/markers/detections")
-        diag = tn.collect(String, "/robot1/markers/diagnostics")
+        diag = tn.collect(_diagnostics_type(), "/robot1/markers/diagnostics")
         stamp = [0.0]
 
         def publish_frame() -> None:
@@ -100,7 +123,7 @@ def test_poses_markers_dock_and_annotated_image_under_a_namespace(tmp_path: Path
             pub_img.publish(convert.numpy_to_image(rgb, "rgb8", header))
 
         def everything() -> bool:
-            processed = any(json.loads(m.data)["frames_processed"] > 0 for m in diag.messages)
+            processed = any(_diag_fields(m)["frames_processed"] > 0 for m in diag.messages)
             return all(
                 c.messages for c in (poses, pose7, pose3, dock, vis, annotated, detections)
             ) and (processed)
@@ -139,7 +162,7 @@ def test_malformed_images_are_logged_and_the_node_keeps_answering() -> None:
 
     from markerservo.ros import convert
 
-    PoseArray, _PS, CameraInfo, _Compressed, Image, String, _MA = _msgs()
+    PoseArray, _PS, CameraInfo, _Compressed, Image, _String, _MA = _msgs()
     cam = test_camera()
     gray = render([ARUCO], cam)
     args = ["--ros-args", "-p", "marker_size:=0.1", "-p", "diagnostics_period:=0.5"]
@@ -147,7 +170,7 @@ def test_malformed_images_are_logged_and_the_node_keeps_answering() -> None:
         pub_img = tn.publisher(Image, "/camera/image_raw", qos_profile_sensor_data)
         pub_info = tn.publisher(CameraInfo, "/camera/camera_info", qos_profile_sensor_data)
         poses = tn.collect(PoseArray, "/markers/poses")
-        diag = tn.collect(String, "/markers/diagnostics")
+        diag = tn.collect(_diagnostics_type(), "/markers/diagnostics")
 
         def send(sec: float, frame: str = FRAME, mangle: str = "") -> None:
             header = convert.make_header(frame, sec)
@@ -174,7 +197,7 @@ def test_malformed_images_are_logged_and_the_node_keeps_answering() -> None:
             _fail(proc, "no PoseArray after bad+good image pairs")
 
         def errors(kind: str) -> int:
-            return sum(json.loads(m.data)["errors"].get(kind, 0) for m in diag.messages)
+            return sum(_diag_fields(m)["errors"].get(kind, 0) for m in diag.messages)
 
         # Connected. Best effort may drop a sample, so each malformed image (followed by a
         # good one) is re-sent until the node logged its error and answered the good one.

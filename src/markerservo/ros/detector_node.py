@@ -132,8 +132,13 @@ class DetectorNode(Node):
                 annotated = self.core.annotate(image, color, out)
                 self.pub_image.publish(convert.numpy_to_image(annotated, "bgr8", msg.header))
         except MarkerServoError as exc:
-            key = "no_frame_id" if "frame_id" in str(exc) else "bad_image"
-            self._error(key, f"skipping image: {exc}")
+            if not msg.header.frame_id:
+                kind = "no_frame_id"
+            elif self.core.camera is None:
+                kind = "no_camera"
+            else:
+                kind = "bad_image"
+            self._error(kind, f"skipping image: {exc}")
             return
         except Exception as exc:  # a bug must not stop the robot's perception
             self._error("internal", f"internal error on an image: {type(exc).__name__}: {exc}")
