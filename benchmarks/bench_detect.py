@@ -80,10 +80,10 @@ def _raw_call(dictionaries: list[str]) -> Callable[[np.ndarray], int]:
 
 
 def bench(
-    frames: list[np.ndarray], dictionaries: list[str], reps: int
+    frames: list[np.ndarray], dictionaries: list[str], reps: int, refine_edges: bool = False
 ) -> tuple[float, float, int, int]:
     """(sum of median wrapper times, sum of median raw times, wrapper ids, raw ids)."""
-    wrapper = Detector(dictionaries)
+    wrapper = Detector(dictionaries, refine_edges=refine_edges)
     raw = _raw_call(dictionaries)
     t_wrap: list[list[float]] = [[] for _ in frames]
     t_raw: list[list[float]] = [[] for _ in frames]
@@ -133,6 +133,12 @@ def main() -> None:
             f"  (markers found: {nw} vs {nr})"
         )
     print(f"overall ratio Detector/raw = {tot_w / tot_r:.3f}  (goal <= 1.05)")
+    # The optional edge refinement is extra work, not wrapper overhead: its cost, apart.
+    frames = suites[-1][1]
+    for refine in (False, True):
+        w, r, _, _ = bench(frames, suites[-1][2], max(5, args.reps // 3), refine_edges=refine)
+        label = "refine_edges=True " if refine else "refine_edges=False"
+        print(f"{label}: Detector/raw = {w / r:.3f} on {len(frames)} frames")
 
 
 if __name__ == "__main__":

@@ -77,6 +77,12 @@ def test_poses_with_camera_and_marker_size(shots: Path, camera_json: Path, tmp_p
         assert det["bearing_deg"] == pytest.approx(
             np.degrees(np.arctan2(-T[0, 3], T[2, 3])), abs=0.5
         )
+    # --refine-edges: same markers, poses at least as close to the truth.
+    assert main([*args, "-c", str(camera_json), "-s", "0.1", "--refine-edges"]) == 0
+    (b_e,), (c_e,) = (r["detections"] for r in read_jsonl(out))
+    for det, ref, T in ((b_e, b, T3), (c_e, c, T5)):
+        err_e = np.linalg.norm(np.subtract(det["tvec"], T[:3, 3]))
+        assert err_e <= np.linalg.norm(np.subtract(ref["tvec"], T[:3, 3])) + 1e-4
     # A per-id size is used: call marker 5 twice as big and its distance doubles.
     assert main([*args, "--camera", str(camera_json), "--marker-size", "0.1,5=0.2"]) == 0
     c2 = read_jsonl(out)[1]["detections"][0]

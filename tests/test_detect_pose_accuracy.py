@@ -24,7 +24,9 @@ NOISE_SIGMA = 3.0  # gray levels (of 255), Gaussian, per pixel
 N_POSES = 20
 
 
-def accuracy(z: float, noise_sigma: float, n: int = N_POSES, seed: int = 0) -> dict[str, float]:
+def accuracy(
+    z: float, noise_sigma: float, n: int = N_POSES, seed: int = 0, refine_edges: bool = False
+) -> dict[str, float]:
     """Median position error (m) and angle error (rad) over ``n`` random poses at depth z.
 
     Poses: centre anywhere in the middle 70 % of the image, any roll, tilt up to 35 deg
@@ -32,7 +34,7 @@ def accuracy(z: float, noise_sigma: float, n: int = N_POSES, seed: int = 0) -> d
     """
     rng = np.random.default_rng(seed)
     cam = test_camera()
-    det = Detector()
+    det = Detector(refine_edges=refine_edges)
     pos, ang, found = [], [], 0
     for i in range(n):
         x = rng.uniform(-0.35, 0.35) * z * cam.width / (2 * cam.fx)  # type: ignore[operator]
@@ -62,6 +64,7 @@ def accuracy(z: float, noise_sigma: float, n: int = N_POSES, seed: int = 0) -> d
 
 # (z, max median position error as a fraction of z, max median angle error in degrees)
 LIMITS = [(0.5, 0.003, 0.5), (1.0, 0.008, 1.0), (2.0, 0.015, 3.0)]
+LIMITS_EDGES = [(0.5, 0.001, 0.2), (1.0, 0.002, 0.4), (2.0, 0.005, 1.0)]
 
 
 @pytest.mark.parametrize("noise", [0.0, NOISE_SIGMA], ids=["clean", "noisy"])
@@ -73,13 +76,26 @@ def test_pose_accuracy(z: float, max_rel_pos: float, max_deg: float, noise: floa
     assert math.degrees(r["angle_rad"]) < max_deg
 
 
+@pytest.mark.parametrize("noise", [0.0, NOISE_SIGMA], ids=["clean", "noisy"])
+@pytest.mark.parametrize("z,max_rel_pos,max_deg", LIMITS_EDGES)
+def test_pose_accuracy_with_edge_refinement(
+    z: float, max_rel_pos: float, max_deg: float, noise: float
+) -> None:
+    r = accuracy(z, noise, refine_edges=True)
+    assert r["found"] == 1.0
+    assert r["position_m"] < max_rel_pos * z
+    assert math.degrees(r["angle_rad"]) < max_deg
+
+
 if __name__ == "__main__":
     print(f"0.10 m marker, 640x480, f=500 px, {N_POSES} poses per row, noise sigma {NOISE_SIGMA}")
-    print("z (m) | noise | found | median position error (mm) | median angle error (deg)")
-    for z, _, _ in LIMITS:
-        for noise in (0.0, NOISE_SIGMA):
-            r = accuracy(z, noise)
-            print(
-                f"{z:4.1f}  | {noise:4.1f}  | {r['found']:.2f}  | {1000 * r['position_m']:8.1f}"
-                f"                   | {math.degrees(r['angle_rad']):6.2f}"
-            )
+    print("corners | z (m) | noise | found | median position error (mm) | median angle (deg)")
+    for refine in (False, True):
+        for z, _, _ in LIMITS:
+            for noise in (0.0, NOISE_SIGMA):
+                r = accuracy(z, noise, refine_edges=refine)
+                print(
+                    f"{'edges ' if refine else 'subpix'}  | {z:4.1f}  | {noise:4.1f}  |"
+                    f" {r['found']:.2f}  | {1000 * r['position_m']:8.1f}"
+                    f"                   | {math.degrees(r['angle_rad']):6.2f}"
+                )

@@ -106,3 +106,24 @@ def test_detect_command_on_the_photos(real_data: Path, tmp_path: Path) -> None:
         assert ids <= KNOWN_IDS and len(PRESENT[name] - ids) <= 1
         for d in r["detections"]:
             assert 0.1 < d["distance_m"] < 3.0 and len(d["tvec"]) == 3
+
+
+def test_edge_refinement_on_the_photos(real_data: Path) -> None:
+    det = Detector("apriltag_36h11", refine_edges=True)
+    plain = Detector("apriltag_36h11")
+    found, err_edges, err_plain = 0, [], []
+    for name, present in PRESENT.items():
+        img = cv2.imread(str(real_data / "apriltag" / name))
+        dets = det.detect(img)
+        assert {d.id for d in dets} <= KNOWN_IDS
+        found += len(present & {d.id for d in dets})
+        cam = camera_for(name)
+        err_edges += [p.reprojection_error_px for p in estimate_poses(dets, cam, TAG_SIZE)]
+        err_plain += [
+            p.reprojection_error_px for p in estimate_poses(plain.detect(img), cam, TAG_SIZE)
+        ]
+    assert found >= 46
+    # Same tags (refinement moves corners, it never drops a marker) ...
+    assert len(err_edges) == len(err_plain)
+    # ... and the corners agree with a planar square at least as well as cornerSubPix's.
+    assert float(np.mean(err_edges)) <= float(np.mean(err_plain))

@@ -195,10 +195,15 @@ def detect_command(
     max_frames: int | None = typer.Option(
         None, "--max-frames", min=1, help="Stop each video/webcam after this many frames."
     ),
+    refine_edges: bool = typer.Option(
+        False,
+        "--refine-edges",
+        help="Re-fit corners to the marker edges: more accurate far poses, ~0.3 ms per marker.",
+    ),
 ) -> None:
     """Find markers (and, with --camera and --marker-size, their poses) in images or video."""
     srcs = open_sources(sources)
-    detector = Detector(dictionary, ids=parse_ids(ids) if ids else None)
+    detector = Detector(dictionary, ids=parse_ids(ids) if ids else None, refine_edges=refine_edges)
     cam = load_camera(camera) if camera else None
     sizes = MarkerSizes.parse(marker_size) if marker_size else None
     if (cam is None) != (sizes is None):
