@@ -12,7 +12,7 @@ from markerservo.errors import MarkerServoError
 from markerservo.markers import Detection
 from markerservo.planning import GroundPlane
 from markerservo.planning.synthetic import downward_camera_pose
-from markerservo.pose import MarkerPose, inv, rot_x, rot_z, se3
+from markerservo.pose import MarkerPose, inv, marker_object_points, rot_x, rot_z, se3
 
 PINHOLE = CameraModel.from_fov(1280, 960, 80)
 FISHEYE = CameraModel(
@@ -98,3 +98,23 @@ def test_bad_floor_inputs_are_user_errors() -> None:
         GroundPlane(se3(np.eye(3), [0, 0, 2.0]))  # floor z points away from the camera
     with pytest.raises(MarkerServoError, match="4x4"):
         GroundPlane(np.eye(3))
+
+
+@pytest.mark.parametrize("name", list(CAMERAS))
+def test_refine_recovers_the_floor_from_two_flat_markers(name: str) -> None:
+    cam = CAMERAS[name]
+    T_world_cam = downward_camera_pose(0.1, 0.0, 2.0, tilt=0.05)
+    truth = GroundPlane.from_T_world_cam(T_world_cam)
+
+    markers = [(0.8, 0.5, 0.4, 0.0, 0.15), (-0.7, -0.4, -1.0, 0.19, 0.15)]  # x y yaw z size
+    corners = [
+        truth.ground_to_pixel((marker_object_points(s) @ rot_z(yaw).T)[:, :2] + [x, y], cam, z)
+        for x, y, yaw, z, s in markers
+    ]
+    # Start 3 degrees off and 10 % too far, as one small marker's PnP might.
+    wrong = GroundPlane(truth.T_cam_floor @ se3(rot_x(0.05), [0.0, 0.0, -0.2]))
+    fixed = wrong.refine(corners, [m[4] for m in markers], [m[3] for m in markers], cam)
+    assert fixed.camera_height == pytest.approx(2.0, abs=1e-6)
+    assert float(fixed.normal_cam @ truth.normal_cam) == pytest.approx(1.0, abs=1e-10)
+    # With a single marker there is nothing to add: the plane is returned as it was.
+    assert wrong.refine(corners[:1], [0.15], [0.0], cam) is wrong

@@ -168,15 +168,18 @@ def test_missing_markers_give_the_reason(ground: GroundPlane | None) -> None:
     assert mapper.robot_pose(_image("pinhole", robot=None)) is None
 
 
-def test_floor_estimated_from_the_target_marker() -> None:
-    mapper = _mapper("pinhole", ground=None, cell_m=0.05)
-    arena = mapper.build(_image("pinhole"))
-    assert arena.robot is not None and arena.target is not None
+@pytest.mark.parametrize("camera", list(CAMERAS))
+def test_floor_estimated_from_the_target_marker(camera: str) -> None:
+    mapper = _mapper(camera, ground=None, cell_m=0.05)
+    arena = mapper.build(_image(camera))
+    assert arena.robot is not None and arena.target is not None and arena.ground is not None
+    # Target (floor) and robot (top plate) markers fitted together: the height is close.
+    assert arena.ground.camera_height == pytest.approx(2.2, rel=0.02)
     # The floor frame is the target's: compare the robot in the target frame.
     c, s = math.cos(TARGET[2]), math.sin(TARGET[2])
     d = np.subtract(ROBOT[:2], TARGET[:2])
     expected = (c * d[0] + s * d[1], -s * d[0] + c * d[1])
-    assert math.hypot(arena.robot.x - expected[0], arena.robot.y - expected[1]) < 0.05
+    assert math.hypot(arena.robot.x - expected[0], arena.robot.y - expected[1]) < 0.03
     assert abs(wrap_angle(arena.robot.theta - (ROBOT[2] - TARGET[2]))) < math.radians(3)
     assert abs(arena.target.x) < 5e-3 and abs(arena.target.y) < 5e-3
     plan = mapper.plan(arena)

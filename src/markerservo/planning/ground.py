@@ -86,6 +86,68 @@ class GroundPlane:
         y = np.cross(n, x)
         return cls(se3(np.column_stack([x, y, n]), origin))
 
+    def refine(
+        self,
+        corners: Sequence[NDArray[Any]],
+        sizes: Sequence[float],
+        heights: Sequence[float],
+        camera: CameraModel,
+    ) -> GroundPlane:
+        """Refine the floor's tilt and distance from several flat markers at once.
+
+        One small marker constrains the floor's tilt poorly (the weak direction of every
+        PnP); markers spread over the image, each flat at a known height above the floor
+        (the target at 0, the robot's on its top plate), constrain it far better together.
+        Least squares over the corner reprojection error (pixels): the floor tilt (2), its
+        distance (1) and each marker's in-plane pose (x, y, yaw). The floor frame keeps its
+        origin and x axis where they were (re-anchored after the fit).
+        """
+        from scipy.optimize import least_squares
+
+        from markerservo.pose import marker_object_points, rot_x, rot_y, rot_z
+
+        cs = [np.asarray(c, dtype=np.float64).reshape(4, 2) for c in corners]
+        if len(cs) != len(sizes) or len(cs) != len(heights):
+            raise MarkerServoError("refine needs one size and one height per marker")
+        if len(cs) < 2:
+            return self
+        init = []
+        for c, h in zip(cs, heights, strict=True):
+            g = self.pixel_to_ground(c, camera, h)
+            if not np.all(np.isfinite(g)):
+                return self
+            x_axis = (g[1] - g[0]) + (g[2] - g[3])
+            ctr = g.mean(axis=0)
+            init += [ctr[0], ctr[1], math.atan2(x_axis[1], x_axis[0])]
+        obj = [marker_object_points(s) for s in sizes]
+        T0 = self.T_cam_floor
+
+        def floor_of(p: NDArray[np.float64]) -> NDArray[np.float64]:
+            return np.asarray(T0 @ se3(rot_x(p[0]) @ rot_y(p[1]), [0.0, 0.0, p[2]]))
+
+        def residuals(p: NDArray[np.float64]) -> NDArray[np.float64]:
+            T = floor_of(p)
+            out = []
+            for i, (c, o, h) in enumerate(zip(cs, obj, heights, strict=True)):
+                x, y, yaw = p[3 + 3 * i : 6 + 3 * i]
+                pts = o @ rot_z(yaw).T + [x, y, h]
+                proj = camera.project(pts @ T[:3, :3].T + T[:3, 3])
+                out.append((proj - c).ravel())
+            r = np.concatenate(out)
+            return np.where(np.isfinite(r), r, 1e3)
+
+        sol = least_squares(residuals, np.array([0.0, 0.0, 0.0, *init]), method="lm")
+        if not sol.success:
+            return self
+        T = floor_of(sol.x)
+        n_cam = T[:3, 2]
+        # Re-anchor: the old origin and x axis, dropped onto the refined plane.
+        o_old = T0[:3, 3]
+        origin = o_old - (n_cam @ (o_old - T[:3, 3])) * n_cam
+        x = T0[:3, 0] - (T0[:3, 0] @ n_cam) * n_cam
+        x /= np.linalg.norm(x)
+        return GroundPlane(se3(np.column_stack([x, np.cross(n_cam, x), n_cam]), origin))
+
     # --- accessors ----------------------------------------------------------------
     @property
     def normal_cam(self) -> FloatArray:

@@ -252,7 +252,16 @@ class OverheadMapper:
         # The target first: its pose defines the floor frame's origin and axes.
         floor.sort(key=lambda d: (d.id != self.target_id, d.id))
         poses = [estimate_pose(d, self.view, self._sizes.size_for(d.id)) for d in floor]
-        self._estimated = GroundPlane.from_markers(poses)
+        plane = GroundPlane.from_markers(poses)
+        # Every flat marker in view (the robot's too, at its known height) sharpens the tilt.
+        flat = [(d, self.target_marker_height if d.id == self.target_id else 0.0) for d in floor]
+        flat += [(d, self.robot_marker_height) for d in detections if d.id == self.robot_id]
+        self._estimated = plane.refine(
+            [d.corners for d, _ in flat],
+            [self._sizes.size_for(d.id) for d, _ in flat],
+            [h for _, h in flat],
+            self.view,
+        )
         return self._estimated, ""
 
     def locate(self, detection: Detection, ground: GroundPlane, height: float) -> GroundPose:
