@@ -53,7 +53,8 @@ def _diagnostics_type() -> Any:
 def _diag_fields(msg: Any) -> dict[str, Any]:
     if hasattr(msg, "data"):
         return dict(json.loads(msg.data))
-    out: dict[str, Any] = {}
+    level = msg.status[0].level
+    out: dict[str, Any] = {"level": level[0] if isinstance(level, bytes) else int(level)}
     for kv in msg.status[0].values:
         try:
             out[kv.key] = json.loads(kv.value)
@@ -272,6 +273,8 @@ def test_cli_compressed_input_with_a_camera_file(tmp_path: Path) -> None:
         "marker_size:=0.1",
         "-p",
         "image_topic:=front/image_raw",
+        "-p",
+        "diagnostics_period:=0.3",
     ]
     with (
         ros_domain() as env,
@@ -280,15 +283,31 @@ def test_cli_compressed_input_with_a_camera_file(tmp_path: Path) -> None:
     ):
         pub = tn.publisher(CompressedImage, "/front/image_raw/compressed", qos_profile_sensor_data)
         poses = tn.collect(PoseArray, "/markers/poses")
+        diag = tn.collect(_diagnostics_type(), "/markers/diagnostics")
 
         def send() -> None:
             pub.publish(convert.numpy_to_compressed(bgr, "png", convert.make_header(FRAME, 5.0)))
 
-        if not tn.spin_until(lambda: poses.messages, WAIT, step=send, alive=proc.alive):
-            _fail(proc, "no PoseArray for a CompressedImage")
+        # No input yet: diagnostics warn. Then images flow and they turn OK (level 0): the
+        # change of log severity between reports must not stop the node.
+        if not tn.spin_until(lambda: diag.messages, WAIT, alive=proc.alive):
+            _fail(proc, "no diagnostics")
+        assert _diag_fields(diag.messages[0])["frames_in"] == 0
+
+        def healthy() -> bool:
+            return bool(poses.messages) and any(
+                _diag_fields(m)["level"] == 0 for m in diag.messages
+            )
+
+        if not tn.spin_until(healthy, WAIT, step=send, alive=proc.alive):
+            _fail(proc, "no PoseArray / healthy diagnostics for a CompressedImage")
         arr = poses.messages[-1]
         assert arr.header.frame_id == FRAME and len(arr.poses) == 1
         _assert_pose(arr.poses[0], ARUCO)
+        n = len(diag.messages)
+        if not tn.spin_until(lambda: len(diag.messages) > n + 1, WAIT, alive=proc.alive):
+            _fail(proc, "diagnostics stopped")
+        assert proc.alive() and "Traceback" not in proc.output()
 
 
 def test_cli_reports_user_errors_in_one_line(tmp_path: Path) -> None:

@@ -173,6 +173,12 @@ class DetectorNode(Node):
             self.pub_dock.publish(convert.pose_stamped(out.T_cam_dock, header))
 
     def publish_diagnostics(self) -> None:
+        try:
+            self._publish_diagnostics()
+        except Exception as exc:  # a timer callback that raises would stop rclpy.spin
+            self._error("internal", f"diagnostics failed: {type(exc).__name__}: {exc}")
+
+    def _publish_diagnostics(self) -> None:
         summary = self.stats.summary(time.monotonic(), self.core.camera is not None)
         header = convert.make_header("", self.get_clock().now().to_msg())
         arr = None
@@ -181,8 +187,11 @@ class DetectorNode(Node):
                 summary, header, f"{self.get_fully_qualified_name()}: markers", "camera"
             )
         self.pub_diag.publish(arr if arr is not None else String(data=summary.to_json()))
-        log = self.get_logger()
-        (log.warning if summary.level else log.info)(summary.log_line())
+        # Two call sites: rclpy refuses one call site logging at changing severities.
+        if summary.level:
+            self.get_logger().warning(summary.log_line())
+        else:
+            self.get_logger().info(summary.log_line())
 
 
 def run(argv: Sequence[str] | None = None, params_file: str | None = None) -> int:
