@@ -221,3 +221,14 @@ def test_obstacle_mask_cleans_specks_and_respects_exclusions() -> None:
     mask = obstacle_mask(img, exclude_polygons=[np.array([[20, 20], [40, 20], [40, 40], [20, 40]])])
     assert mask[50, 50] == 255 and mask[80, 80] == 0
     assert mask[30, 30] == 0  # excluded polygon
+
+
+def test_robot_marker_offset_moves_the_base_not_the_heading() -> None:
+    plain = _mapper("pinhole").robot_pose(_image("pinhole"))
+    shifted = _mapper("pinhole", robot_marker_offset=(-0.032, 0.01)).robot_pose(_image("pinhole"))
+    assert plain is not None and shifted is not None
+    assert shifted.theta == plain.theta
+    c, s = math.cos(plain.theta), math.sin(plain.theta)
+    # base = marker - R(theta) offset: 3.2 cm ahead of the marker, 1 cm to its right.
+    assert shifted.x == pytest.approx(plain.x + 0.032 * c + 0.01 * s)
+    assert shifted.y == pytest.approx(plain.y + 0.032 * s - 0.01 * c)

@@ -11,7 +11,8 @@ Conventions (the simulator mounts the markers this way):
 * floor frame: see ``planning.ground`` (x, y on the floor, z up);
 * the robot marker lies flat on top of the robot at ``robot_marker_height`` and its x
   axis (TL -> TR edge) is the robot's forward direction; the robot's floor position is
-  the marker centre dropped along the floor normal;
+  the marker centre dropped along the floor normal, less ``robot_marker_offset`` (the
+  marker centre's (x, y) in base_link, e.g. (-0.032, 0) on the simulator's Burger);
 * the target marker lies on the floor; the target heading is its x axis.
 
 Positions come from the ray/plane intersection of the marker's pixels with the plane at
@@ -23,7 +24,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import cv2
@@ -178,6 +179,7 @@ class OverheadMapper:
     robot_radius: float = TURTLEBOT3_BURGER_RADIUS
     margin: float = 0.05
     robot_marker_height: float = TURTLEBOT3_BURGER_HEIGHT
+    robot_marker_offset: tuple[float, float] = (0.0, 0.0)  # marker centre in base_link (m)
     target_marker_height: float = 0.0
     ground: GroundPlane | None = None
     bounds: tuple[float, float, float, float] | None = None  # arena (x0, y0, x1, y1), m
@@ -277,6 +279,16 @@ class OverheadMapper:
         size = float(np.mean([np.linalg.norm(e) for e in edges]))
         return GroundPose(float(c[0]), float(c[1]), theta, detection.id, detection, height, size)
 
+    def locate_robot(self, detection: Detection, ground: GroundPlane) -> GroundPose:
+        """The robot's base pose from its marker: the marker's floor pose moved back by
+        ``robot_marker_offset`` (where the marker centre sits in base_link)."""
+        m = self.locate(detection, ground, self.robot_marker_height)
+        ox, oy = self.robot_marker_offset
+        if ox == 0.0 and oy == 0.0:
+            return m
+        c, s = math.cos(m.theta), math.sin(m.theta)
+        return replace(m, x=m.x - (c * ox - s * oy), y=m.y - (s * ox + c * oy))
+
     def robot_pose(self, image: NDArray[Any]) -> GroundPose | None:
         """The robot's floor pose in one frame (detection only, no obstacle mapping);
         None when its marker is not visible or the floor is not known yet."""
@@ -288,7 +300,7 @@ class OverheadMapper:
         ground, _ = self.ground_for(dets)
         if ground is None:
             return None
-        return self.locate(robot, ground, self.robot_marker_height)
+        return self.locate_robot(robot, ground)
 
     def exclusions(
         self, detections: Sequence[Detection], ground: GroundPlane | None, robot: GroundPose | None
@@ -324,7 +336,7 @@ class OverheadMapper:
         if ground is not None:
             for d in dets:
                 if d.id == self.robot_id and robot is None:
-                    robot = self.locate(d, ground, self.robot_marker_height)
+                    robot = self.locate_robot(d, ground)
                 elif d.id == self.target_id and target is None:
                     target = self.locate(d, ground, self.target_marker_height)
         mask = obstacle_mask(
