@@ -161,3 +161,40 @@ def test_effects_are_seeded_and_configurable() -> None:
     mid = (img > 10) & (img < 245)
     assert 2.0 < d[mid].std() < 4.0
     assert Detector().detect(a)[0].id == 1
+
+
+def chessboard(cols: int, rows: int, px: int) -> np.ndarray:
+    """A (cols x rows squares) board with a white margin of one square."""
+    board = np.full(((rows + 2) * px, (cols + 2) * px), 255, np.uint8)
+    for r in range(rows):
+        for c in range(cols):
+            if (r + c) % 2 == 0:
+                board[(r + 1) * px : (r + 2) * px, (c + 1) * px : (c + 2) * px] = 0
+    return board
+
+
+def test_render_planar_chessboard_at_known_pose() -> None:
+    """What the calibration code needs: a board rendered where the model says it is."""
+    cam = plumb_bob()
+    cols, rows, sq = 9, 6, 0.03  # squares; inner corners 8 x 5
+    tex = chessboard(cols, rows, 40)
+    width = (cols + 2) * sq
+    T = se3(rot_y(0.35) @ rot_x(-0.25) @ FACING, [0.02, -0.01, 0.6])
+    img = render_planar(cam, T, tex, width)
+    gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    ok, found = cv2.findChessboardCornersSB(gray, (cols - 1, rows - 1))
+    assert ok
+    # Inner corner (i, j) in the plane frame (centred, x right, y up).
+    h = (rows + 2) * sq
+    pts = np.array(
+        [
+            [-width / 2 + (i + 2) * sq, h / 2 - (j + 2) * sq, 0.0]
+            for j in range(rows - 1)
+            for i in range(cols - 1)
+        ]
+    )
+    truth = cam.project(pts @ T[:3, :3].T + T[:3, 3])
+    found = found.reshape(-1, 2)
+    if np.linalg.norm(found[0] - truth[0]) > np.linalg.norm(found[0] - truth[-1]):
+        found = found[::-1]  # the detector may start from the other end
+    assert rms(found, truth) < 0.15

@@ -138,3 +138,44 @@ def test_seed_scenes_show_their_markers() -> None:
     oa = World.from_scene("overhead_arena")
     assert oa.cameras["overhead"].model.model == "fisheye"
     assert oa.cameras["overhead"].T_world_cam is not None and oa.cameras["overhead"].robot is None
+
+
+def test_cli_render_writes_frames_and_top_view(tmp_path: Path) -> None:
+    import cv2
+
+    from markerservo.cli import main
+
+    def run(args: list[str]) -> int | str | None:
+        try:
+            return main(args)
+        except SystemExit as exc:  # typer exits with the command's code
+            return exc.code
+
+    out = tmp_path / "render"
+    assert run(["sim", "render", "overhead_arena", "--out", str(out)]) == 0
+    for name in ("overhead", "front", "top"):
+        img = cv2.imread(str(out / f"{name}.png"))
+        assert img is not None and img.ndim == 3
+    # Seed 002's red blocks show up red for its colour mask.
+    img = cv2.imread(str(out / "overhead.png"))
+    hsv = cv2.cvtColor(img, cv2.COLOR_BGR2HSV)
+    red = cv2.inRange(hsv, (0, 120, 80), (10, 255, 255)) | cv2.inRange(
+        hsv, (170, 120, 80), (180, 255, 255)
+    )
+    _n, _labels, stats, _c = cv2.connectedComponentsWithStats(red)
+    assert sum(1 for s in stats[1:] if s[cv2.CC_STAT_AREA] > 100) == 3
+    assert run(["sim", "render", "no_such_scene", "--out", str(out)]) == 1
+
+
+def test_floor_texture(tmp_path: Path) -> None:
+    import cv2
+    import numpy as np
+
+    tex = np.zeros((64, 64, 3), np.uint8)
+    tex[:32] = (0, 200, 0)  # texture top = world +y = left of a robot looking along +x
+    cv2.imwrite(str(tmp_path / "floor.png"), tex)
+    text = GOOD + "floor: {texture: floor.png, extent: [-1, -1, 3, 1]}\n"
+    world = World.from_scene(write(tmp_path, text))
+    img = world.render_camera("front")
+    assert (img[-5:, :100, 1] > 150).all()
+    assert (img[-5:, -100:, 1] < 50).all()

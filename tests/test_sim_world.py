@@ -221,3 +221,22 @@ def test_motion_blur_smears_a_moving_view() -> None:
 
     assert edges(moving) < 0.8 * edges(sharp)
     assert edges(still) > 200  # standing still: sharp black/white edges
+
+
+def test_wall_collision_and_odometry_drift() -> None:
+    from markerservo.sim import WallSpec
+
+    sc = tb3_scene()
+    sc.walls.append(WallSpec("wall_east", (1.0, -1.0), (1.0, 1.0)))
+    sc.robots[0].slip_noise = 0.05
+    sc.robots[0].odom_noise = 0.05
+    world = World(sc, seed=2)
+    hits = []
+    for k in range(240):
+        obs = world.step(Command(0.22, 0.0, 0.2 * math.sin(k / 10)))
+        hits += obs.collisions
+    st = world.truth().robots["tb3"]
+    assert "wall_east" in hits
+    assert st.x < 1.0 - 0.025 - 0.1  # stopped at the wall's face, not through it
+    odo = obs.odometry
+    assert math.hypot(odo.x - st.x, odo.y - st.y) > 1e-3  # slip and drift: they differ

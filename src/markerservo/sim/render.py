@@ -283,34 +283,69 @@ def _view(camera: CameraModel) -> _View:
     return view
 
 
-def _inverse_distortion(camera: CameraModel, pix: Mat) -> tuple[Mat, Mat]:
-    """Normalised rays of distorted pixels, polished with Gauss-Newton on the forward
-    model so that ``distort_normalized`` reproduces the pixels; returns (xy, residual px)."""
-    xy = camera.undistort_points(pix)
-    xy = np.where(np.isfinite(xy), xy, 0.0)
-    eps = 1e-6
-    for _ in range(4):
-        err = camera.distort_normalized(xy) - pix
-        jx = (camera.distort_normalized(xy + np.array([eps, 0.0])) - pix - err) / eps
-        jy = (camera.distort_normalized(xy + np.array([0.0, eps])) - pix - err) / eps
+def _plumb_bob(camera: CameraModel, xy: Mat) -> Mat:
+    """OpenCV's rational + tangential model in NumPy (``cv2.projectPoints`` is ~20x slower
+    on a whole image of points, and the maps are built from it at start-up)."""
+    d = np.zeros(8)
+    d[: camera.dist.size] = camera.dist
+    k1, k2, p1, p2, k3, k4, k5, k6 = d
+    x, y = xy[:, 0], xy[:, 1]
+    r2 = x * x + y * y
+    radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    K = camera.K
+    return np.column_stack([K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]])
+
+
+def _forward(camera: CameraModel, xy: Mat) -> Mat:
+    return _plumb_bob(camera, xy) if camera.model == "plumb_bob" else camera.distort_normalized(xy)
+
+
+def _gauss_newton(camera: CameraModel, xy: Mat, pix: Mat, iterations: int) -> tuple[Mat, Mat]:
+    """Polish rays so that the forward lens model reproduces ``pix``; (xy, residual px)."""
+    eps = 1e-7
+    dx_, dy_ = np.array([eps, 0.0]), np.array([0.0, eps])
+    for _ in range(iterations):
+        f0 = _forward(camera, xy)
+        err = f0 - pix
+        jx = (_forward(camera, xy + dx_) - f0) / eps
+        jy = (_forward(camera, xy + dy_) - f0) / eps
         det = jx[:, 0] * jy[:, 1] - jy[:, 0] * jx[:, 1]
         det = np.where(np.abs(det) < 1e-12, 1e-12, det)
         dx = (jy[:, 1] * err[:, 0] - jy[:, 0] * err[:, 1]) / det
         dy = (-jx[:, 1] * err[:, 0] + jx[:, 0] * err[:, 1]) / det
         xy = xy - np.column_stack([dx, dy])
-    resid = np.linalg.norm(camera.distort_normalized(xy) - pix, axis=1)
+    resid = np.linalg.norm(_forward(camera, xy) - pix, axis=1)
     return xy, resid
 
 
-_GRID = 4  # the inverse lens map is smooth: solve it every 4 px, interpolate bicubically
+_GRID = 8  # solve the inverse lens map on a coarse grid first (a good start for Newton)
 
 
 def _distorted_view(camera: CameraModel, w: int, h: int) -> _View:
     gw, gh = (w - 1) // _GRID + 3, (h - 1) // _GRID + 3
     gu, gv = np.meshgrid(np.arange(gw) * float(_GRID), np.arange(gh) * float(_GRID))
-    xy, resid = _inverse_distortion(camera, np.column_stack([gu.ravel(), gv.ravel()]))
+    gpix = np.column_stack([gu.ravel(), gv.ravel()])
+    if camera.model == "plumb_bob":
+        check = gpix[:: max(1, len(gpix) // 50)]
+        xy0 = camera.undistort_points(check)
+        if not np.allclose(_plumb_bob(camera, xy0), camera.distort_normalized(xy0), atol=1e-6):
+            raise MarkerServoError("internal: the NumPy lens model disagrees with OpenCV's")
+    gxy = camera.undistort_points(gpix)
+    gxy = np.where(np.isfinite(gxy), gxy, 0.0)
+    gxy, _ = _gauss_newton(camera, gxy, gpix, 4)
+    uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    su, sv = (uu / _GRID).astype(np.float32), (vv / _GRID).astype(np.float32)
+
+    def up(a: Mat) -> Mat:
+        grid = np.ascontiguousarray(a.reshape(gh, gw).astype(np.float32))
+        return np.asarray(cv2.remap(grid, su, sv, cv2.INTER_LINEAR), dtype=np.float64).ravel()
+
+    pix = np.column_stack([uu.ravel(), vv.ravel()])
+    xy, resid = _gauss_newton(camera, np.column_stack([up(gxy[:, 0]), up(gxy[:, 1])]), pix, 2)
     lim = math.tan(MAX_RAY_ANGLE)
-    ok = np.isfinite(xy).all(axis=1) & (np.hypot(xy[:, 0], xy[:, 1]) < lim) & (resid < 0.01)
+    ok = np.isfinite(xy).all(axis=1) & (np.hypot(xy[:, 0], xy[:, 1]) < lim) & (resid < 0.005)
     if not np.any(ok):
         raise MarkerServoError("camera model maps no pixel to a ray in front of the camera")
     x0, y0 = xy[ok].min(axis=0)
@@ -321,21 +356,11 @@ def _distorted_view(camera: CameraModel, w: int, h: int) -> _View:
     f = min(f, 3.0 * w / max(x1 - x0, 1e-9), 3.0 * h / max(y1 - y0, 1e-9))
     pw, ph = math.ceil(f * (x1 - x0)) + 3, math.ceil(f * (y1 - y0)) + 3
     K = np.array([[f, 0.0, 1.0 - f * x0], [0.0, f, 1.0 - f * y0], [0.0, 0.0, 1.0]])
-    uu, vv = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-    su, sv = uu / _GRID, vv / _GRID
-
-    def up(a: Mat, interp: int) -> NDArray[np.float32]:
-        grid = np.ascontiguousarray(a.reshape(gh, gw).astype(np.float32))
-        return np.asarray(cv2.remap(grid, su, sv, interp), dtype=np.float32)
-
-    gx = np.where(ok, xy[:, 0], 0.0)
-    gy = np.where(ok, xy[:, 1], 0.0)
-    valid = up(ok.astype(np.float64), cv2.INTER_LINEAR) > 0.999
-    mx = np.where(valid, f * up(gx, cv2.INTER_CUBIC) + K[0, 2], -10.0).astype(np.float32)
-    my = np.where(valid, f * up(gy, cv2.INTER_CUBIC) + K[1, 2], -10.0).astype(np.float32)
+    mx = np.where(ok, f * xy[:, 0] + K[0, 2], -10.0).reshape(h, w).astype(np.float32)
+    my = np.where(ok, f * xy[:, 1] + K[1, 2], -10.0).reshape(h, w).astype(np.float32)
     m1, m2 = cv2.convertMaps(mx, my, cv2.CV_16SC2)
     planes, offsets = _frustum(K, pw, ph)
-    return _View(K, pw, ph, planes, offsets, (m1, m2), valid.astype(np.uint8))
+    return _View(K, pw, ph, planes, offsets, (m1, m2), ok.reshape(h, w).astype(np.uint8))
 
 
 # --- drawing ------------------------------------------------------------------------
@@ -587,7 +612,7 @@ def apply_effects(img: Image, effects: Effects | None, rng: np.random.Generator 
         )
     if effects.noise_sigma > 0:
         if rng is None:
-            raise MarkerServoError("sensor noise needs a random generator (pass rng=...)")
+            rng = np.random.default_rng(0)  # deterministic even when the caller gives none
         h, w = img.shape[:2]
         pos, neg = _noise_bank(h, w, float(effects.noise_sigma), 0)
         k1, k2, dx1, dy1, dx2, dy2 = (int(v) for v in rng.integers(0, _NOISE_PAD, 6))

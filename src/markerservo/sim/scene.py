@@ -98,8 +98,8 @@ class WallSpec:
 
 @dataclass
 class FloorSpec:
-    """Floor plane z = 0 over ``extent`` (x0, y0, x1, y1); flat colour or a texture image
-    (BGR) repeated every ``texture_size`` metres... drawn once over the whole extent."""
+    """Floor plane z = 0 over ``extent`` (x0, y0, x1, y1): a flat colour, or a texture image
+    (BGR) stretched once over the whole extent (its top edge at y1, its left edge at x0)."""
 
     color: BGR = (150, 160, 165)
     extent: tuple[float, float, float, float] = (-5.0, -5.0, 5.0, 5.0)

@@ -698,6 +698,13 @@ class World:
             cv2.arrowedLine(img, pa, pb, (0, 220, 255), 2, cv2.LINE_AA, tipLength=0.3)
             cv2.putText(img, r.name, (pa[0] + 6, pa[1] - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
                         (0, 220, 255), 1, cv2.LINE_AA)  # fmt: skip
+        for mid, T in self.marker_poses().items():
+            if mid in self._hidden:
+                continue
+            uv = cam.project((T[:3, 3] + [0, 0, 0.3]) @ T_cw[:3, :3].T + T_cw[:3, 3])[0]
+            q = (round(uv[0]) + 8, round(uv[1]) - 8)
+            cv2.putText(img, f"#{mid}", q, cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 0, 255), 1,
+                        cv2.LINE_AA)  # fmt: skip
         for c in self.cameras.values():
             if c.T_world_cam is None:
                 continue
