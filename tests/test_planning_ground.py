@@ -116,5 +116,8 @@ def test_refine_recovers_the_floor_from_two_flat_markers(name: str) -> None:
     fixed = wrong.refine(corners, [m[4] for m in markers], [m[3] for m in markers], cam)
     assert fixed.camera_height == pytest.approx(2.0, abs=1e-6)
     assert float(fixed.normal_cam @ truth.normal_cam) == pytest.approx(1.0, abs=1e-10)
+    # The frame is re-anchored on the first marker: its centre is the origin.
+    first = fixed.ground_to_pixel(np.zeros((1, 2)), cam, 0.0)
+    assert np.allclose(first, corners[0].mean(axis=0), atol=0.5)
     # With a single marker there is nothing to add: the plane is returned as it was.
     assert wrong.refine(corners[:1], [0.15], [0.0], cam) is wrong

@@ -99,8 +99,9 @@ class GroundPlane:
         PnP); markers spread over the image, each flat at a known height above the floor
         (the target at 0, the robot's on its top plate), constrain it far better together.
         Least squares over the corner reprojection error (pixels): the floor tilt (2), its
-        distance (1) and each marker's in-plane pose (x, y, yaw). The floor frame keeps its
-        origin and x axis where they were (re-anchored after the fit).
+        distance (1) and each marker's in-plane pose (x, y, yaw). The refined floor frame is
+        anchored on the first marker (origin below its centre, x along its x axis), as
+        ``from_markers`` anchors it.
         """
         from scipy.optimize import least_squares
 
@@ -140,13 +141,9 @@ class GroundPlane:
         if not sol.success:
             return self
         T = floor_of(sol.x)
-        n_cam = T[:3, 2]
-        # Re-anchor: the old origin and x axis, dropped onto the refined plane.
-        o_old = T0[:3, 3]
-        origin = o_old - (n_cam @ (o_old - T[:3, 3])) * n_cam
-        x = T0[:3, 0] - (T0[:3, 0] @ n_cam) * n_cam
-        x /= np.linalg.norm(x)
-        return GroundPlane(se3(np.column_stack([x, np.cross(n_cam, x), n_cam]), origin))
+        # Re-anchor on the first marker's fitted pose: origin below its centre, x along it.
+        x0, y0, yaw0 = sol.x[3:6]
+        return GroundPlane(T @ se3(rot_z(yaw0), [x0, y0, 0.0]))
 
     # --- accessors ----------------------------------------------------------------
     @property
