@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -244,3 +246,23 @@ def test_nav2_rotation_for_the_raw_marker_frame_matches_r_marker_dock() -> None:
     np.testing.assert_allclose(
         rot_y(0.0) @ rot_x(-math.pi / 2) @ rot_z(math.pi / 2), R_MARKER_DOCK, atol=1e-12
     )
+
+
+def test_without_rclpy_the_cli_says_how_to_install_it() -> None:
+    # A child interpreter where importing rclpy fails, as on a machine without the extra.
+    code = (
+        "import sys\n"
+        "class Block:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name.split('.')[0] in ('rclpy', 'sensor_msgs'):\n"
+        "            raise ImportError('No module named ' + name)\n"
+        "sys.meta_path.insert(0, Block())\n"
+        "from markerservo.cli import main\n"
+        "sys.exit(main(['ros', 'detector']))\n"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False
+    )
+    assert run.returncode == 1
+    assert "pip install 'markerservo[ros]'" in run.stderr and "source a ROS 2" in run.stderr
+    assert "Traceback" not in run.stderr
