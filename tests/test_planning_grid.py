@@ -7,6 +7,7 @@ import math
 import cv2
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from markerservo.camera import CameraModel
 from markerservo.errors import MarkerServoError
@@ -20,29 +21,36 @@ MPP = 2.0 / CAM.fx  # floor metres per pixel straight below a 2 m high camera
 
 def test_one_obstacle_pixel_occupies_its_window() -> None:
     mask = np.zeros((300, 400), np.uint8)
-    mask[45, 85] = 255
+    mask[125, 165] = 255
     grid = grid_from_image_mask(mask, CAM, GROUND, cell_px=40, inflation_m=0.0)
     assert grid.shape == (8, 10)  # ceil(300 / 40) x 400 / 40
-    assert np.argwhere(grid.occupied).tolist() == [[1, 2]]
+    assert np.argwhere(grid.occupied).tolist() == [[3, 4]]
     # Clearance: floor distance from a cell centre to that pixel.
-    centre = grid.cell_to_px(np.array([[1, 4]]))[0]
-    assert centre.tolist() == [179.5, 59.5]
-    expected = math.hypot(179.5 - 85, 59.5 - 45) * MPP
-    assert grid.clearance_m[1, 4] == pytest.approx(expected, rel=0.01)
-    assert grid.px_to_cell(np.array([[85.0, 45.0]])).tolist() == [[1, 2]]
+    centre = grid.cell_to_px(np.array([[4, 5]]))[0]
+    assert centre.tolist() == [219.5, 179.5]
+    expected = math.hypot(219.5 - 165, 179.5 - 125) * MPP
+    assert grid.clearance_m[4, 5] == pytest.approx(expected, rel=0.01)
+    assert grid.px_to_cell(np.array([[165.0, 125.0]])).tolist() == [[3, 4]]
+    # ... and to the image border for cells near it (the robot must stay in view).
+    assert grid.clearance_m[0, 5] == pytest.approx(0.5 * grid.cell_m, rel=0.01)
     # Inflation blocks the cells within the radius, and only those.
     inflated = grid.inflate(0.5)
     assert np.array_equal(inflated.blocked, grid.occupied | (grid.clearance_m < 0.5))
-    assert inflated.blocked[1, 3] and not inflated.blocked[7, 9]
+    assert inflated.blocked[3, 5] and not inflated.blocked[4, 6]
 
 
 def test_cells_outside_the_bounds_are_unknown() -> None:
     mask = np.zeros((300, 400), np.uint8)
-    grid = grid_from_image_mask(mask, CAM, GROUND, cell_px=40, bounds=(-0.5, -0.5, 0.5, 0.5))
+    grid = grid_from_image_mask(mask, CAM, GROUND, cell_px=10, bounds=(-0.5, -0.5, 0.5, 0.5))
     centres = grid.cell_to_ground(np.argwhere(np.ones(grid.shape, bool)))
     inside = np.all(np.abs(centres) <= 0.5, axis=1).reshape(grid.shape)
     assert np.array_equal(grid.unknown, ~inside)
-    assert np.isinf(grid.clearance_m).all()  # no obstacle anywhere
+    # No obstacle anywhere: the clearance is to the bounds, half a cell for the outer ring.
+    assert np.all(grid.clearance_m[grid.unknown] == 0)
+    ring = inside & ~ndimage.binary_erosion(inside)  # inside cells next to an unknown one
+    assert ring.sum() >= 8
+    assert np.allclose(grid.clearance_m[ring], 0.5 * grid.cell_m, rtol=0.05)
+    assert np.all(grid.clearance_m[inside & ~ring] >= 1.5 * grid.cell_m * 0.95)
 
 
 def test_floor_grid_footprint_and_metric_clearance() -> None:

@@ -9,9 +9,10 @@ is found in this window area". That is ``occupied`` here, in either of two layou
   choice for a fish-eye view whose pixels cover very different floor areas.
 
 Inflation is by clearance: ``clearance_m`` is the floor distance from each cell centre to
-the nearest obstacle pixel (a distance transform), and a cell is ``blocked`` when it is
-occupied, unseen, or closer than ``inflation_m`` (robot radius + margin) to an obstacle,
-i.e. when a robot centred on that cell would touch an obstacle.
+the nearest obstacle pixel, or to the nearest unseen cell or the grid's edge (the arena
+bounds), and a cell is ``blocked`` when it is occupied, unseen, or closer than
+``inflation_m`` (robot radius + margin) to any of those, i.e. when a robot centred on that
+cell would touch an obstacle or leave the mapped area.
 """
 
 from __future__ import annotations
@@ -211,6 +212,18 @@ def _distance_px(obstacles: NDArray[Any], points: NDArray[Any]) -> FloatArray:
     return np.asarray(np.where(ob[vi, ui] > 0, 0.0, dist), dtype=np.float64)
 
 
+def _clear_of_unknown(grid: OccupancyGrid) -> OccupancyGrid:
+    """Clearance also to unseen cells and to the grid's edge (the arena bounds or the image
+    border): the robot's body must not leave the mapped area either. The distance from a
+    cell centre to the near edge of an unknown cell is (centre distance - 0.5) cells."""
+    rows, cols = grid.shape
+    pad = np.zeros((rows + 2, cols + 2), np.uint8)
+    pad[1:-1, 1:-1] = np.where(grid.unknown, 0, 255)
+    d = cv2.distanceTransform(pad, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    edge_m = np.maximum(np.asarray(d, np.float64) - 0.5, 0.0) * grid.cell_m
+    return replace(grid, clearance_m=np.minimum(grid.clearance_m, edge_m))
+
+
 def grid_from_image_mask(
     mask: NDArray[Any],
     camera: CameraModel,
@@ -266,7 +279,7 @@ def grid_from_image_mask(
         cell_px=float(k),
         cell_m=cell_m,
     )
-    return grid.inflate(inflation_m)
+    return _clear_of_unknown(grid).inflate(inflation_m)
 
 
 def ground_bounds(
@@ -389,4 +402,4 @@ def grid_from_ground(
         x_min=float(x_min),
         y_max=float(y_max),
     )
-    return grid.inflate(inflation_m)
+    return _clear_of_unknown(grid).inflate(inflation_m)
