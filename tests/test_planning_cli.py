@@ -66,12 +66,13 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 def test_plan_writes_map_and_waypoints(files: dict[str, Path], tmp_path: Path, cell: str) -> None:
     out = tmp_path / "out"
     argv = ["plan", str(files["open"]), "--camera", str(files["ext"]), "--cell", cell]
+    argv += ["--bounds", "-1.5,-1,1.5,1", "--robot-marker-offset", "-0.032,0"]
     assert main([*argv, "--out", str(out)]) == 0
     doc = json.loads((out / "waypoints.json").read_text())
     assert doc["ok"] and doc["reason"] == "" and doc["ground"] == "extrinsics"
     assert doc["waypoints"][-1]["m"] == pytest.approx([1.0, 0.4], abs=0.01)
     assert all(len(w["px"]) == 2 and len(w["m"]) == 2 for w in doc["waypoints"])
-    assert doc["robot"]["x"] == pytest.approx(-1.0, abs=0.01)
+    assert doc["robot"]["x"] == pytest.approx(-1.0 + 0.032, abs=0.01)  # base ahead of marker
     assert doc["length_m"] > 2.0
     img = cv2.imread(str(out / "map.png"))
     assert img is not None and img.shape == (600, 800, 3)
@@ -132,6 +133,8 @@ def test_bad_inputs_are_one_line_errors(
     assert "cannot read image" in capsys.readouterr().err
     assert main(["plan", str(files["open"]), "--camera", str(files["ext"]), "--cell", "big"]) == 1
     assert "cell size" in capsys.readouterr().err
+    assert main(["plan", str(files["open"]), "--camera", str(files["ext"]), "--bounds", "1,2"]) == 1
+    assert "bounds" in capsys.readouterr().err
     other = CameraModel.from_fov(640, 480, 80)
     cam = tmp_path / "small.json"
     cam.write_text(json.dumps(other.to_dict()))

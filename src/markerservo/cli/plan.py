@@ -70,6 +70,16 @@ def _parse_cell(text: str) -> tuple[int | None, float | None]:
         ) from exc
 
 
+def _floats(text: str, n: int, what: str, example: str) -> tuple[float, ...]:
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) != n or not all(np.isfinite(vals)):
+        raise MarkerServoError(f"cannot read {what} {text!r}; write {n} numbers, e.g. {example}")
+    return vals
+
+
 def register(app: typer.Typer) -> None:
     """Add the ``plan`` command to the root app."""
 
@@ -93,6 +103,15 @@ def register(app: typer.Typer) -> None:
         ] = 0.192,
         hsv: Annotated[
             str, typer.Option(help="Obstacle colour, e.g. 'h=170-10,s=100-255,v=60-255'.")
+        ] = "",
+        robot_marker_offset: Annotated[
+            str, typer.Option(help="Marker centre in the robot's base frame 'x,y' (m).")
+        ] = "0,0",
+        bounds: Annotated[
+            str,
+            typer.Option(
+                help="Arena on the floor 'x0,y0,x1,y1' (m, floor frame); default: all in view."
+            ),
         ] = "",
         extrinsics: Annotated[
             Path | None, typer.Option(help="YAML/JSON with T_world_cam or T_cam_floor (4x4).")
@@ -121,6 +140,10 @@ def register(app: typer.Typer) -> None:
             key, M = ext
             ground = GroundPlane.from_T_world_cam(M) if key == "T_world_cam" else GroundPlane(M)
         cell_px, cell_m = _parse_cell(cell)
+        ox, oy = _floats(robot_marker_offset, 2, "robot marker offset", "-0.032,0")
+        box = _floats(bounds, 4, "bounds", "-1,-0.75,1,0.75") if bounds else None
+        if box is not None and not (box[2] > box[0] and box[3] > box[1]):
+            raise MarkerServoError(f"bounds {bounds!r} are empty; give x0 < x1 and y0 < y1")
         mapper = OverheadMapper(
             camera=cam,
             detector=Detector(dictionary),
@@ -133,7 +156,9 @@ def register(app: typer.Typer) -> None:
             robot_radius=robot_radius,
             margin=margin,
             robot_marker_height=robot_marker_height,
+            robot_marker_offset=(ox, oy),
             ground=ground,
+            bounds=None if box is None else (box[0], box[1], box[2], box[3]),
         )
         arena = mapper.build(img)
         result = mapper.plan(arena)
