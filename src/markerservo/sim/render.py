@@ -145,6 +145,20 @@ class Solid:
     faces: Sequence[Polygon]
     decals: Sequence[Decal] = ()
     center: Mat = field(default_factory=lambda: np.zeros(3))
+    _normals: Mat = field(init=False, repr=False)
+    _offsets: Mat = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        # Face planes n.p = d, for culling every face in one product.
+        n = np.array([f.normal if f.normal is not None else (0.0, 0.0, 0.0) for f in self.faces])
+        d = np.array([float(f.normal @ f.points[0]) if f.normal is not None else -np.inf
+                      for f in self.faces])  # fmt: skip
+        object.__setattr__(self, "_normals", n.reshape(-1, 3))
+        object.__setattr__(self, "_offsets", d)
+
+    def facing(self, cam_world: Mat) -> list[int]:
+        """Indices of the faces whose front side the point ``cam_world`` sees."""
+        return np.nonzero(self._normals @ cam_world > self._offsets)[0].tolist()
 
 
 @dataclass(frozen=True, eq=False)
@@ -407,6 +421,8 @@ def _project(K: Mat, pts: Mat) -> Mat:
 
 
 def _fill(img: Image, view: _View, poly_cam: Mat, color: BGR) -> None:
+    # Clipped to the frustum in 3D: fillConvexPoly is slow on huge off-image polygons, and
+    # this measured faster than cutting the projected polygon with intersectConvexConvex.
     poly = _clip(poly_cam, view.planes, view.offsets)
     if len(poly) < 3:
         return
@@ -481,9 +497,9 @@ def _draw_item(img: Image, view: _View, T_cam_world: Mat, item: Polygon | Solid 
         _fill(img, view, item.points @ R.T + t, item.color)
     elif isinstance(item, Solid):
         cam_w = -(t @ R)
-        for face in item.faces:
-            if face.normal is not None and float(face.normal @ (cam_w - face.points[0])) <= 0:
-                continue  # back face
+        faces = item.faces
+        for k in item.facing(cam_w):
+            face = faces[k]
             _fill(img, view, face.points @ R.T + t, face.color)
         for d in item.decals:
             _draw_decal(img, view, T_cam_world, d)

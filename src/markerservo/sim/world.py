@@ -231,6 +231,10 @@ def _grow(f: Footprint, m: float) -> Footprint:
 
 
 def _overlap(a: Footprint, b: Footprint) -> bool:
+    ra = a.radius if a.radius > 0 else math.hypot(a.hx, a.hy)
+    rb = b.radius if b.radius > 0 else math.hypot(b.hx, b.hy)
+    if (a.x - b.x) ** 2 + (a.y - b.y) ** 2 >= (ra + rb) ** 2:
+        return False  # bounding circles apart
     if a.radius > 0 and b.radius > 0:
         return math.hypot(a.x - b.x, a.y - b.y) < a.radius + b.radius
     if a.radius > 0 or b.radius > 0:
