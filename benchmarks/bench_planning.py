@@ -165,12 +165,14 @@ def measure(
     failed = wall_mapper.plan(wall_mapper.build(wall))
     assert not failed.ok and failed.reason.startswith("no path"), failed.reason
     t_fail = median_ms(lambda: wall_mapper.plan(wall_mapper.build(wall)), reps)
+    wall_arena = wall_mapper.build(wall)
+    t_fail_plan = median_ms(lambda: wall_mapper.plan(wall_arena), reps)
     rows, cols = grid.shape
     print(
         f"{cam_name:8} {label:>11} {rows:>4}x{cols:<4} | {t_und:6.1f} {t_det:6.1f} "
         f"{t_mask:6.1f} {t_grid:6.1f} {t_map:6.1f} | {t_astar:6.2f} {t_short:6.2f} "
         f"{t_plan:6.2f} | {t_astar / t_map:6.3f} {t_dij:8.2f} {t_astar / t_dij:6.2f} | "
-        f"{t_fail:7.1f}"
+        f"{t_fail:7.1f} {t_fail_plan:6.2f}"
     )
 
 
@@ -182,7 +184,7 @@ def main() -> None:
     header = (
         f"{'camera':8} {'grid':>11} {'cells':>9} | {'undist':>6} {'detect':>6} {'mask':>6} "
         f"{'grid':>6} {'MAP':>6} | {'A*':>6} {'short':>6} {'PLAN':>6} | {'A*/map':>6} "
-        f"{'dijkstra':>8} {'A*/dij':>6} | {'no-path':>7}"
+        f"{'dijkstra':>8} {'A*/dij':>6} | {'no-path':>7} {'(plan)':>6}"
     )
     print(header)
     print("-" * len(header))
@@ -197,7 +199,7 @@ def main() -> None:
             measure(cam_name, cam, image, wall, label, kw, args.reps)
     print(
         "ms; MAP = OverheadMapper.build (all mapping stages), PLAN = plan() (A* + "
-        "shortening + conversions); no-path = build + plan of the walled layout until FAILED"
+        "shortening + conversions); no-path = build + plan of the walled layout until FAILED, (plan) = its plan() alone"
     )
 
 
