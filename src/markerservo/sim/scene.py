@@ -1,7 +1,35 @@
 """Scenes: dataclasses you can build in code, and their YAML form with validation.
 
 Every error names the file and the field (``chase.yaml: markers[0].id: ...``). At the user's
-edge angles are in degrees (``*_deg``) and colours are RGB; inside, radians and BGR.
+edge angles are in degrees (``*_deg``) and colours are RGB lists or names; inside, radians
+and BGR. Lengths in metres, world frame z up (REP-103). The YAML schema::
+
+    name: my_scene                       # optional; physics_hz: 100; background: [r, g, b]
+    floor: {color: [r, g, b] | name, texture: img.png, extent: [x0, y0, x1, y1]}
+    room: {size: [sx, sy], center: [x, y], wall_height: 0.5, wall_color: ...}
+    walls:     {NAME: {from: [x, y], to: [x, y], height, thickness, color}}
+    obstacles: {NAME: {center: [x, y], size: [sx, sy, sz], z: 0, yaw_deg, color, collidable}}
+    objects:   {NAME: {center, size, z, yaw_deg, color,          # graspable boxes
+                       markers: [{id, size, face: -x|+x|-y|+y|top, offset: [du, dv]}]}}
+    robots:    {NAME: {type: turtlebot3_burger | robomaster_ep | thymio,
+                       pose: [x, y, theta_deg], controlled: true,
+                       path: [[x, y], ...], path_speed: 0.1, path_mode: loop|pingpong|once,
+                       noise: {slip: 0.0, odom_drift: 0.0}, limits: {v_max: ...}, color}}
+    markers:   - {id, size (black square edge), dictionary: DICT_5X5_250, quiet_cells: 1,
+                  one of  pose: {xyz: [x, y, z], rpy_deg: [r, p, y]}
+                          upright: {x, y, z (centre), facing_deg}   # face looks along facing
+                          flat: {x, y, z, heading_deg}              # face up, x along heading
+                  or mount: {robot: NAME | object: NAME, <one of the above, in its frame>},
+                  motion: {path: [[x, y(, z)], ...], speed, mode: pingpong|loop|once}}
+    cameras:   {NAME: {robot: NAME, mount: {x, y, z, pitch_deg, yaw_deg}     # onboard
+                       | position: [x, y, z], look_at: [x, y, z], roll_deg,  # fixed
+                       intrinsics: {width, height, hfov_deg | K: [fx, fy, cx, cy] or 3x3,
+                                    dist: [...], model: plumb_bob|fisheye | file: calib.yaml},
+                       fps: 30, latency: 0.0,
+                       effects: {noise_sigma, brightness, contrast, gamma, exposure,
+                                 blur_samples, jpeg_quality}}}
+    controlled: NAME          # the robot World.step drives (default: first non-scripted)
+    primary_camera: NAME      # sets World.dt (default: first camera on the controlled robot)
 """
 
 from __future__ import annotations

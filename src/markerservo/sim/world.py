@@ -443,7 +443,7 @@ class World:
         self._tick = 0
         self.time = 0.0
         self._pending: list[tuple[float, str, float, Image, _VisibilityJob]] = []
-        self._visible: dict[str, _VisibilityJob] = {}
+        self._visible: dict[str, _VisibilityJob] = {}  # of the last frame delivered
         self._visible_stamp: dict[str, float] = {}
         self._wall_start = _time.monotonic()
         self._build_static()
@@ -723,7 +723,11 @@ class World:
     # --- stepping ---------------------------------------------------------------------------
     def step(self, command: Command | None = None) -> SimObservation:
         """Apply ``command`` to the controlled robot for one control period and return the
-        frames delivered during it, the odometry at its end and the contacts it had."""
+        frames delivered during it, the odometry at its end and the contacts it had.
+
+        ``None`` keeps the last command (as a latched cmd_vel); a watchdog belongs to the
+        limits layer. Odometry starts at (0, 0, 0) where the robot starts (REP-105 odom).
+        """
         ctrl = self._robots.get(self.controlled)
         if ctrl is not None and command is not None:
             ctrl.target = ctrl.model.saturate(command)
@@ -926,7 +930,9 @@ class World:
             marker_poses={
                 i: T for i, T in self.marker_poses(self.time).items() if i not in self._hidden
             },
-            visible={k: job.solve() for k, job in self._visible.items()},
+            visible={
+                k: self._visible[k].solve() if k in self._visible else [] for k in self.cameras
+            },
             visible_stamps=dict(self._visible_stamp),
             held={n: r.holding for n, r in self._robots.items() if r.model.gripper},
             collisions={n: r.collision_count for n, r in self._robots.items()},
