@@ -232,3 +232,12 @@ def test_robot_marker_offset_moves_the_base_not_the_heading() -> None:
     # base = marker - R(theta) offset: 3.2 cm ahead of the marker, 1 cm to its right.
     assert shifted.x == pytest.approx(plain.x + 0.032 * c + 0.01 * s)
     assert shifted.y == pytest.approx(plain.y + 0.032 * s - 0.01 * c)
+
+
+def test_robot_starting_close_to_a_box_can_back_away() -> None:
+    robot = (-0.28, -0.2, 0.0)  # 13 cm from the box's side: inside radius + margin
+    mapper = _mapper("pinhole", cell_m=0.05)
+    plan = mapper.plan(mapper.build(_image("pinhole", robot=robot)))
+    assert plan.ok, plan.reason
+    assert any("robot starts" in n for n in plan.notes)
+    assert np.allclose(plan.waypoints_ground[-1], TARGET[:2], atol=0.005)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import textwrap
 from typing import Any
 
 import cv2
@@ -142,5 +143,8 @@ def draw_map(
             else f"FAILED: {plan.reason}"
         )
     )
-    put_text(img, status, (8, 20), 0.55, WHITE if plan is None or plan.ok else RED)
+    color = WHITE if plan is None or plan.ok else RED
+    chars = max(20, int(img.shape[1] / 10))  # about what fits across at this text size
+    for i, line in enumerate(textwrap.wrap(status, chars)):
+        put_text(img, line, (8, 20 + 20 * i), 0.5, color)
     return img
