@@ -182,7 +182,9 @@ class OverheadMapper:
     robot_marker_offset: tuple[float, float] = (0.0, 0.0)  # marker centre in base_link (m)
     target_marker_height: float = 0.0
     ground: GroundPlane | None = None
-    bounds: tuple[float, float, float, float] | None = None  # arena (x0, y0, x1, y1), m
+    # The arena (x0, y0, x1, y1) in floor-frame metres: the world's with extrinsics, the
+    # target marker's frame when the floor is estimated. Outside is unknown (blocked).
+    bounds: tuple[float, float, float, float] | None = None
     undistort_scale: float = 1.0  # < 1 keeps more of a fish-eye's field in the view
     open_px: int = 3
     close_px: int = 7
