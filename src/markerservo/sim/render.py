@@ -23,7 +23,7 @@ import math
 import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from functools import cache
+from functools import cache, lru_cache
 from typing import Any
 
 import cv2
@@ -594,7 +594,7 @@ class Effects:
         return self.brightness != 0 or self.contrast != 1 or self.gamma != 1
 
 
-@cache
+@lru_cache(maxsize=64)
 def _lut(brightness: float, contrast: float, gamma: float) -> Image:
     x = np.arange(256, dtype=np.float64)
     y = np.clip(contrast * (x - 127.5) + 127.5 + brightness, 0, 255) / 255.0
@@ -605,7 +605,7 @@ _NOISE_PAD = 32
 _NOISE_BANK = 4
 
 
-@cache
+@lru_cache(maxsize=4)  # ~8 MB each at 640x480
 def _noise_bank(h: int, w: int, sigma: float, seed: int) -> tuple[Image, Image]:
     """Gaussian noise frames (a fixed seed: each frame picks two of them at offsets drawn
     from the caller's rng), split into positive and negative parts for saturating

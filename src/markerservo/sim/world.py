@@ -823,7 +823,6 @@ class World:
             r.T_base_held = T_bw @ ob.T_world
 
     def _physics_tick(self, h: float, contacts: list[str]) -> None:
-        t = self._tick * h
         for r in self._robots.values():
             if r.spec.path is not None:
                 r.target = self._follow_path(r)
@@ -832,33 +831,10 @@ class World:
             r.v = rate_limit(r.v, tv, m.a_max, h)
             r.vy = rate_limit(r.vy, tvy, m.ay_max, h) if m.holonomic else 0.0
             r.w = rate_limit(r.w, tw, m.alpha_max, h)
-            v, vy, w = r.v, r.vy, r.w
-            # Wheel slip: the ground moves the robot a little differently from the wheels.
-            if r.spec.slip_noise > 0:
-                k = self._rng.normal(1.0, r.spec.slip_noise, 3)
-                v, vy, w = v * k[0], vy * k[1], w * k[2]
-            nx, ny, nth = integrate(r.x, r.y, r.theta, v, vy, w, h)
-            hit = self._hits(r, nx, ny, nth)
-            if hit:
-                r.v = r.vy = r.w = 0.0  # stopped at contact
-                new = frozenset(hit)
-                if new - r.contacts:
-                    r.collision_count += 1
-                r.contacts = new
-                if r.name == self.controlled:
-                    contacts.extend(hit)
+            if r.v != 0.0 or r.vy != 0.0 or r.w != 0.0:  # standing still: nothing moves
+                self._move(r, h, contacts)
             else:
-                r.x, r.y, r.theta = nx, ny, nth
-                r.contacts = frozenset()
-            # Odometry integrates the wheel speeds (not the slip), with drift noise.
-            ov, ovy, ow = (0.0, 0.0, 0.0) if hit else (r.v, r.vy, r.w)
-            if r.spec.odom_noise > 0 and not hit:
-                k = self._rng.normal(0.0, r.spec.odom_noise, 3)
-                ov, ovy, ow = ov * (1 + k[0]), ovy * (1 + k[1]), ow + k[2] * max(abs(ov), abs(ow))
-            r.odom[0], r.odom[1], r.odom[2] = integrate(
-                r.odom[0], r.odom[1], r.odom[2], ov, ovy, ow, h
-            )
-            r.odom_vel = (ov, ovy, ow)
+                r.odom_vel = (0.0, 0.0, 0.0)
             if r.gripper_goal is not None:
                 r.gripper_timer -= h
                 if r.gripper_timer <= 0:
@@ -866,7 +842,33 @@ class World:
                     if r.gripper_closed:
                         self._grasp(r)
                     r.gripper_goal = None
-        del t
+
+    def _move(self, r: SimRobot, h: float, contacts: list[str]) -> None:
+        v, vy, w = r.v, r.vy, r.w
+        # Wheel slip: the ground moves the robot a little differently from the wheels.
+        if r.spec.slip_noise > 0:
+            k = self._rng.normal(1.0, r.spec.slip_noise, 3)
+            v, vy, w = v * k[0], vy * k[1], w * k[2]
+        nx, ny, nth = integrate(r.x, r.y, r.theta, v, vy, w, h)
+        hit = self._hits(r, nx, ny, nth)
+        if hit:
+            r.v = r.vy = r.w = 0.0  # stopped at contact
+            new = frozenset(hit)
+            if new - r.contacts:
+                r.collision_count += 1
+            r.contacts = new
+            if r.name == self.controlled:
+                contacts.extend(hit)
+        else:
+            r.x, r.y, r.theta = nx, ny, nth
+            r.contacts = frozenset()
+        # Odometry integrates the wheel speeds (not the slip), with drift noise.
+        ov, ovy, ow = (0.0, 0.0, 0.0) if hit else (r.v, r.vy, r.w)
+        if r.spec.odom_noise > 0 and not hit:
+            k = self._rng.normal(0.0, r.spec.odom_noise, 3)
+            ov, ovy, ow = ov * (1 + k[0]), ovy * (1 + k[1]), ow + k[2] * max(abs(ov), abs(ow))
+        r.odom[0], r.odom[1], r.odom[2] = integrate(r.odom[0], r.odom[1], r.odom[2], ov, ovy, ow, h)
+        r.odom_vel = (ov, ovy, ow)
 
     def _hits(self, r: SimRobot, x: float, y: float, th: float) -> list[str]:
         """Bodies the move to (x, y, th) would newly touch (a robot placed inside one may
