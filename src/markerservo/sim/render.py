@@ -434,28 +434,37 @@ def _draw_decal(img: Image, view: _View, T_cam_world: Mat, decal: Decal) -> None
     T_world_plane, wm, hm = _decal_frame(decal)
     T = T_cam_world @ T_world_plane
     hw, hh_ = wm / 2.0, hm / 2.0
-    G = T[:3, [0, 1, 3]]  # [r1 r2 t]: plane point (X, Y, 1) -> camera frame
-    t = T[:3, 3]
-    if float(T[:3, 2] @ t) >= 0.0:  # the face normal points away from the camera
+    (a0, b0, n0, t0), (a1, b1, n1, t1), (a2, b2, n2, t2) = T[:3].tolist()
+    if n0 * t0 + n1 * t1 + n2 * t2 >= 0.0:  # the face normal points away from the camera
         if decal.backing is not None:
+            G = T[:3, [0, 1, 3]]
             local = np.array([[-hw, -hh_, 1.0], [hw, -hh_, 1.0], [hw, hh_, 1.0], [-hw, hh_, 1.0]])
             _fill(img, view, local @ G.T, decal.backing)
         return
-    local = np.array([[-hw, hh_, 1.0], [hw, hh_, 1.0], [hw, -hh_, 1.0], [-hw, -hh_, 1.0]])
-    corners = local @ G.T
-    poly = _clip(corners, view.planes, view.offsets)
-    if len(poly) < 3:
-        return
-    px = _project(view.K, poly)
-    lo = px.min(axis=0)
-    hi = px.max(axis=0)
-    x0 = max(math.floor(lo[0]), 0)
-    y0 = max(math.floor(lo[1]), 0)
-    x1 = min(math.ceil(hi[0]) + 1, view.width)
-    y1 = min(math.ceil(hi[1]) + 1, view.height)
+    # Corners in the camera frame (plain floats: a handful of points, NumPy would be slower).
+    corners = [
+        (a0 * u + b0 * v + t0, a1 * u + b1 * v + t1, a2 * u + b2 * v + t2)
+        for u, v in ((-hw, hh_), (hw, hh_), (hw, -hh_), (-hw, -hh_))
+    ]
+    if min(c[2] for c in corners) > NEAR_M:
+        (fx, sk, cx), (_, fy, cy), _ = view.K.tolist()
+        us = [(fx * x + sk * y) / z + cx for x, y, z in corners]
+        vs = [fy * y / z + cy for _, y, z in corners]
+        px: Mat | None = None
+        lo0, lo1, hi0, hi1 = min(us), min(vs), max(us), max(vs)
+    else:
+        poly = _clip(np.array(corners), view.planes, view.offsets)
+        if len(poly) < 3:
+            return
+        px = _project(view.K, poly)
+        (lo0, lo1), (hi0, hi1) = px.min(axis=0).tolist(), px.max(axis=0).tolist()
+    x0 = max(math.floor(lo0), 0)
+    y0 = max(math.floor(lo1), 0)
+    x1 = min(math.ceil(hi0) + 1, view.width)
+    y1 = min(math.ceil(hi1) + 1, view.height)
     if x1 <= x0 or y1 <= y0:
         return
-    depth = math.sqrt(float(t @ t))
+    depth = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
     tex = decal.texture_for(view.K[0, 0] / max(depth, 1e-6))
     th, tw = tex.shape[:2]
     # Texture pixel (u, v) -> plane point (X, Y): pixel centres at integers, edges at
@@ -466,9 +475,9 @@ def _draw_decal(img: Image, view: _View, T_cam_world: Mat, decal: Decal) -> None
     Ks = view.K.copy()
     Ks[0, 2] -= x0
     Ks[1, 2] -= y0
-    M = Ks @ G @ A
+    M = Ks @ T[:3, [0, 1, 3]] @ A
     roi = img[y0:y1, x0:x1]
-    if (corners[:, 2] > NEAR_M).all():
+    if px is None:
         cv2.warpPerspective(
             tex, M, (x1 - x0, y1 - y0), dst=roi, flags=cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_TRANSPARENT,
