@@ -155,6 +155,10 @@ def default_parameters() -> cv2.aruco.DetectorParameters:
     p.cornerRefinementWinSize = 5
     p.cornerRefinementMaxIterations = 30
     p.cornerRefinementMinAccuracy = 0.01
+    # OpenCV drops a candidate within 3 px of the border. When a close marker's white quiet
+    # zone is cut by the image edge (a robot 0.3 m from a marker that drifts sideways), that
+    # rule loses a marker whose black square is fully in view; ID decoding still guards.
+    p.minDistanceToBorder = 0
     if hasattr(p, "relativeCornerRefinmentWinSize"):  # OpenCV >= 4.9 (sic, OpenCV's spelling)
         # The sub-pixel window is capped at this fraction of a module. OpenCV's 0.3 leaves
         # a 3x3 window on a far marker and the corners drift ~0.7 px inward (blur rounds

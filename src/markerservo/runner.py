@@ -20,7 +20,7 @@ from markerservo.behaviors import Behavior, make_behavior
 from markerservo.control.limits import Limiter, RobotLimits, limits_for
 from markerservo.errors import MarkerServoError
 from markerservo.markers import Detector
-from markerservo.messages import Command, Observation
+from markerservo.messages import Command, Observation, Odometry
 from markerservo.perception import Perception
 from markerservo.pose import MarkerSizes, inv, rot_z, se3
 from markerservo.report.overlay import annotate
@@ -92,7 +92,15 @@ def _true_errors(world: World, target_id: int | None, d_desired: float) -> tuple
     return x_r - d_desired, math.atan2(y_r, x_r)
 
 
+def odom_in_world(start: tuple[float, float, float], odom: Odometry) -> tuple[float, float, float]:
+    """An odometry pose drawn in the world frame (odometry starts at the start pose)."""
+    x0, y0, th0 = start
+    c, s = math.cos(th0), math.sin(th0)
+    return (x0 + c * odom.x - s * odom.y, y0 + s * odom.x + c * odom.y, th0 + odom.theta)
+
+
 def _limits_dict(lim: RobotLimits) -> dict[str, float]:
+    # v_min = 0: the chase law never reverses (seed 000), shown on commands.png
     return {"v_max": lim.v_max, "vy_max": lim.vy_max, "w_max": lim.w_max}
 
 
@@ -147,10 +155,12 @@ def run(
             state_events=False,
         )
         _geometry(world, rec)
+    r0 = world.truth().robots[world.controlled]
+    start = (r0.x, r0.y, r0.theta)  # the odometry frame is the robot's start pose
     cmd = Command.stop()
     interrupted = False
     wall0 = time.monotonic()
-    frames = detected = 0
+    frames = detected = after_first = seen_after = 0
     goal_since = math.nan
     try:
         while world.time < config.duration - 1e-9 and not bhv.done:
@@ -170,6 +180,9 @@ def run(
                 obs = percept.observation
                 frames += 1
                 detected += bool(obs.markers)
+                if obs.markers or after_first:
+                    after_first += 1
+                    seen_after += bool(obs.markers)
             else:
                 obs = Observation(
                     t=sim.time, odometry=sim.odometry, camera=perception.camera,
@@ -185,10 +198,11 @@ def run(
                 for tr in bhv.pop_events():
                     rec.event(tr.t, "state", **tr.to_dict())
                 r = world.truth().robots[world.controlled]
+                odo = odom_in_world(start, sim.odometry)
                 rec.sample(
                     sim.time, state=bhv.state, command=cmd, telemetry=tel,
                     detected=bool(obs.markers), robot_pose=(r.x, r.y, r.theta),
-                    odometry_pose=(sim.odometry.x, sim.odometry.y, sim.odometry.theta),
+                    odometry_pose=odo,
                 )  # fmt: skip
                 if percept is not None and image is not None and config.video:
                     tid = tel.get("target_id", math.nan)
@@ -215,6 +229,8 @@ def run(
         "real_time_factor": world.time / max(time.monotonic() - wall0, 1e-9),
         "camera_frames": frames,
         "camera_detection_rate": detected / frames if frames else 0.0,
+        # seed 000 question 3: how well the marker is kept in view once found
+        "seen_after_first_sight": seen_after / after_first if after_first else 0.0,
     }
     at_goal = bhv.state in GOAL_STATES
     success = (bool(bhv.success) or (not bhv.done and at_goal)) and not interrupted
