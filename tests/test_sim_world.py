@@ -240,3 +240,23 @@ def test_wall_collision_and_odometry_drift() -> None:
     assert st.x < 1.0 - 0.025 - 0.1  # stopped at the wall's face, not through it
     odo = obs.odometry
     assert math.hypot(odo.x - st.x, odo.y - st.y) > 1e-3  # slip and drift: they differ
+
+
+def test_marker_mounted_on_robot_moves_with_it() -> None:
+    from markerservo.pose import yaw_of
+
+    world = World.from_scene("overhead_arena", overrides={"cameras": {"overhead": {"effects": {}}}})
+    assert world.controlled == "tb3" and world.primary_camera == "overhead"
+    for _ in range(45):
+        obs = world.step(Command(0.15, 0.0, 0.4))
+    st = world.truth().robots["tb3"]
+    T0 = world.truth().marker_poses[0]
+    # Flat on top, 3.2 cm behind base_link, x axis along the robot's heading.
+    assert T0[0, 3] == pytest.approx(st.x - 0.032 * math.cos(st.theta), abs=1e-9)
+    assert T0[2, 3] == pytest.approx(0.193)
+    assert yaw_of(T0) == pytest.approx(st.theta, abs=1e-9)
+    found = {d.id: d for d in Detector().detect(obs.images["overhead"])}
+    vis = {v.id: v for v in world.truth().visible["overhead"]}
+    assert set(found) == set(vis) == {0, 1}
+    err = np.sqrt(np.mean(np.sum((found[0].corners - vis[0].corners) ** 2, axis=1)))
+    assert err < 1.0  # a 17 px marker through the fisheye
