@@ -66,6 +66,9 @@ class MarkerObservation:
     stamp: float
     ambiguity: float = 0.0
     confidence: float = 1.0
+    # IPPE's other solution of the planar ambiguity (None: unknown); the tracker uses it
+    # to keep the solution consistent with the track when the best one flips.
+    T_cam_marker_alternative: Mat | None = None
 
     @property
     def x_R(self) -> float:

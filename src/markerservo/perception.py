@@ -35,6 +35,7 @@ def to_observation(
         reprojection_error_px=pose.reprojection_error_px,
         stamp=stamp,
         ambiguity=pose.ambiguity,
+        T_cam_marker_alternative=pose.alternative,
     )
 
 
