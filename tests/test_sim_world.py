@@ -260,3 +260,16 @@ def test_marker_mounted_on_robot_moves_with_it() -> None:
     assert set(found) == set(vis) == {0, 1}
     err = np.sqrt(np.mean(np.sum((found[0].corners - vis[0].corners) ** 2, axis=1)))
     assert err < 1.0  # a 17 px marker through the fisheye
+
+
+def test_carried_marker_keeps_facing_the_robot() -> None:
+    world = World.from_scene("chase_moving", overrides={"cameras": {"front": {"effects": {}}}})
+    for _ in range(40):
+        world.step(Command(0.0, 0.0, 0.3))
+        tr = world.truth()
+        T, r = tr.marker_poses[0], tr.robots["tb3"]
+        to_robot = np.array([r.x - T[0, 3], r.y - T[1, 3]])
+        normal = T[:2, 2]
+        cosang = float(to_robot @ normal / np.linalg.norm(to_robot) / np.linalg.norm(normal))
+        assert cosang == pytest.approx(1.0, abs=1e-9)
+        assert T[:3, 1] == pytest.approx([0.0, 0.0, 1.0])  # still upright

@@ -20,7 +20,8 @@ and BGR. Lengths in metres, world frame z up (REP-103). The YAML schema::
                           upright: {x, y, z (centre), facing_deg}   # face looks along facing
                           flat: {x, y, z, heading_deg}              # face up, x along heading
                   or mount: {robot: NAME | object: NAME, <one of the above, in its frame>},
-                  motion: {path: [[x, y(, z)], ...], speed, mode: pingpong|loop|once}}
+                  motion: {path: [[x, y(, z)], ...], speed, mode: pingpong|loop|once,
+                           face: ROBOT}}   # optional: keep the face turned to a robot
     cameras:   {NAME: {robot: NAME, mount: {x, y, z, pitch_deg, yaw_deg}     # onboard
                        | position: [x, y, z], look_at: [x, y, z], roll_deg,  # fixed
                        intrinsics: {width, height, hfov_deg | K: [fx, fy, cx, cy] or 3x3,
@@ -79,11 +80,16 @@ COLORS: dict[str, BGR] = {  # names people write -> BGR
 # --- the scene, as code -------------------------------------------------------------
 @dataclass
 class MarkerMotion:
-    """Move along a polyline (Nx3 world points, or relative to the mount) at ``speed`` m/s."""
+    """Move along a polyline (Nx3 world points, or relative to the mount) at ``speed`` m/s.
+
+    ``face``: a robot's name: the marker turns about the vertical to keep its face towards
+    that robot, as a person carrying a marker sheet does.
+    """
 
     path: Mat
     speed: float
     mode: PathMode = "pingpong"
+    face: str | None = None
 
 
 @dataclass
@@ -225,6 +231,8 @@ class Scene:
                 raise MarkerServoError(
                     f"{f}.size: must be a positive length in metres, got {m.size}"
                 )
+            if m.motion is not None and m.motion.face is not None and m.motion.face not in robots:
+                raise MarkerServoError(f"{f}.motion.face: no robot named {m.motion.face!r}")
             if m.mount is not None and m.mount not in mounts:
                 raise MarkerServoError(
                     f"{f}.mount: no robot or object named {m.mount!r} (have {sorted(mounts)})"
@@ -641,6 +649,11 @@ def _marker(
             ctx.number(mo, "speed", f"{where}.motion", positive=True),
             _path_mode(ctx, mo.get("mode"), f"{where}.motion.mode", "pingpong"),
         )
+        face = mo.get("face")
+        if face is not None:
+            if face not in robot_names:
+                raise ctx.err(f"{where}.motion.face", f"no robot named {face!r}")
+            spec.motion.face = str(face)
     return spec
 
 

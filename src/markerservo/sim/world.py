@@ -12,7 +12,7 @@ from __future__ import annotations
 import bisect
 import math
 import time as _time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -112,7 +112,7 @@ class Truth:
     time: float
     robots: dict[str, RobotState]
     marker_poses: dict[int, Mat]
-    visible: dict[str, list[VisibleMarker]]
+    visible: Mapping[str, list[VisibleMarker]]  # per camera, of its last delivered frame
     visible_stamps: dict[str, float]
     held: dict[str, str | None]
     collisions: dict[str, int]
@@ -392,6 +392,23 @@ class _VisibilityJob:
         return out
 
 
+class _LazyVisible(Mapping[str, list[VisibleMarker]]):
+    """Visibility per camera, solved only when looked at (ray tests cost ~0.3 ms a frame)."""
+
+    def __init__(self, jobs: dict[str, _VisibilityJob | None]) -> None:
+        self._jobs = jobs
+
+    def __getitem__(self, key: str) -> list[VisibleMarker]:
+        job = self._jobs[key]
+        return [] if job is None else list(job.solve())
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._jobs)
+
+    def __len__(self) -> int:
+        return len(self._jobs)
+
+
 # --- the world ------------------------------------------------------------------------------
 class World:
     """A running simulation of one ``Scene``. Deterministic given the scene and seed."""
@@ -556,6 +573,11 @@ class World:
         if m.motion is not None:
             T = T.copy()
             T[:3, 3] = self._paths[m.id].at(t)
+            if m.motion.face is not None and m.mount is None:
+                rx, ry, _th = poses[m.motion.face]
+                n = T[:3, 2]
+                turn = math.atan2(ry - T[1, 3], rx - T[0, 3]) - math.atan2(n[1], n[0])
+                T[:3, :3] = rot_z(turn) @ T[:3, :3]
         if m.mount is None:
             return T
         if m.mount in self._robots:
@@ -932,9 +954,7 @@ class World:
             marker_poses={
                 i: T for i, T in self.marker_poses(self.time).items() if i not in self._hidden
             },
-            visible={
-                k: self._visible[k].solve() if k in self._visible else [] for k in self.cameras
-            },
+            visible=_LazyVisible({k: self._visible.get(k) for k in self.cameras}),
             visible_stamps=dict(self._visible_stamp),
             held={n: r.holding for n, r in self._robots.items() if r.model.gripper},
             collisions={n: r.collision_count for n, r in self._robots.items()},

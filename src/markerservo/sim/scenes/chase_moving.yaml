@@ -1,5 +1,6 @@
 # Seed 000, task 3 with a moving target: the marker slides sideways at 0.1 m/s, back and
-# forth over 1 m, so the chase controller must track it (lab question 3).
+# forth over 1 m, held by a person who keeps it turned towards the robot, so the chase
+# controller must track it (lab question 3).
 name: chase_moving
 description: TurtleBot3 Burger chasing a marker that moves laterally at 0.1 m/s (back and forth)
 physics_hz: 100
@@ -25,3 +26,4 @@ markers:
       path: [[0.61, -0.30], [0.61, 0.70]]   # world x, y (m); height kept
       speed: 0.10
       mode: pingpong
+      face: tb3          # carried by a person who keeps it turned towards the robot
