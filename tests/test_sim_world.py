@@ -153,15 +153,20 @@ def test_gripper_holds_object_between_jaws_and_carries_it() -> None:
         obs = world.step(Command.stop())
     assert obs.gripper_holding == "box_56"
     assert world.truth().held["robomaster"] == "box_56"
-    for _ in range(60):
-        obs = world.step(Command(0.0, 0.2, 0.0))  # strafe left 0.4 m (accel-limited)
+    for _ in range(30):
+        obs = world.step(Command(0.0, 0.2, 0.0))  # strafe left 0.2 m (accel-limited)
     T = world.truth().object_poses["box_56"]
     rob = world.truth().robots["robomaster"]
     assert T[1, 3] == pytest.approx(rob.y, abs=1e-9)
-    assert T[1, 3] > 0.3
+    assert T[1, 3] > 0.15
     assert 56 in world.truth().marker_poses
     world.step(Command.stop("open"))
     assert world.truth().held["robomaster"] is None
+    for _ in range(10):
+        world.step(Command(-0.2, 0.0, 0.0))  # back away: the box stays where it was put
+    T2 = world.truth().object_poses["box_56"]
+    assert T2[:2, 3] == pytest.approx(T[:2, 3], abs=0.02)
+    assert T2[2, 3] == 0.0  # put down off its stand: it rests on the floor
 
 
 def test_gripper_closes_on_nothing_when_object_outside_jaws() -> None:

@@ -820,9 +820,29 @@ class World:
             r.gripper_goal, r.gripper_timer = "close", r.model.gripper_time
         elif action == "open" and (r.gripper_closed or r.gripper_goal == "close"):
             r.gripper_goal, r.gripper_timer = "open", r.model.gripper_time
-            r.holding, r.T_base_held = None, None  # the jaws let go at once
+            if r.holding is not None:
+                self._release(r)  # the jaws let go at once
         elif action not in ("open", "close"):
             raise MarkerServoError(f"gripper action must be 'open' or 'close', got {action!r}")
+
+    def _release(self, r: SimRobot) -> None:
+        """Put the held object down where it is, on the highest surface under its centre."""
+        assert r.holding is not None and r.T_base_held is not None
+        ob = self._objects[r.holding]
+        T = _T_world_base(r.x, r.y, r.theta) @ r.T_base_held
+        ob.x, ob.y, ob.yaw = float(T[0, 3]), float(T[1, 3]), math.atan2(T[1, 0], T[0, 0])
+        r.holding, r.T_base_held = None, None
+        z = 0.0
+        supports = [(b, b.center[0], b.center[1], b.yaw) for b in self.scene.obstacles]
+        supports += [(o.spec, o.x, o.y, o.yaw) for n, o in self._objects.items() if o is not ob]
+        for b, bx, by, byaw in supports:
+            top = b.z0 + b.size[2]
+            inside = _overlap(
+                Footprint("", ob.x, ob.y, radius=1e-6), _box_footprint(b, bx, by, byaw)
+            )
+            if inside and top <= float(T[2, 3]) + 1e-6:
+                z = max(z, top)
+        ob.z0 = z
 
     def _grasp(self, r: SimRobot) -> None:
         m = r.model
