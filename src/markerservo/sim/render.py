@@ -20,7 +20,6 @@ Pixel convention: OpenCV's — integer coordinates are pixel centres, pixel (0, 
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cache, lru_cache
@@ -256,7 +255,14 @@ class _View:
     valid: Image | None  # output pixels whose ray is inside MAX_RAY_ANGLE
 
 
-_VIEWS: weakref.WeakKeyDictionary[CameraModel, _View] = weakref.WeakKeyDictionary()
+# Views by lens (not by object): every World builds new CameraModel objects, and a lens map
+# takes ~0.3 s to build. Bounded: the oldest view goes when there are more than 16.
+_VIEWS: dict[tuple[Any, ...], _View] = {}
+_MAX_VIEWS = 16
+
+
+def _lens_key(camera: CameraModel) -> tuple[Any, ...]:
+    return (camera.model, camera.width, camera.height, camera.K.tobytes(), camera.dist.tobytes())
 
 
 def _has_distortion(camera: CameraModel) -> bool:
@@ -280,7 +286,8 @@ def _frustum(K: Mat, width: int, height: int, margin: float = 2.0) -> tuple[Mat,
 
 
 def _view(camera: CameraModel) -> _View:
-    view = _VIEWS.get(camera)
+    key = _lens_key(camera)
+    view = _VIEWS.get(key)
     if view is not None:
         return view
     if camera.width is None or camera.height is None:
@@ -293,7 +300,9 @@ def _view(camera: CameraModel) -> _View:
         view = _View(camera.K.copy(), w, h, planes, offsets, None, None)
     else:
         view = _distorted_view(camera, w, h)
-    _VIEWS[camera] = view
+    if len(_VIEWS) >= _MAX_VIEWS:
+        del _VIEWS[next(iter(_VIEWS))]
+    _VIEWS[key] = view
     return view
 
 
@@ -620,7 +629,7 @@ def _noise_bank(h: int, w: int, sigma: float, seed: int) -> tuple[Image, Image]:
     from the caller's rng), split into positive and negative parts for saturating
     uint8 add/subtract (much faster than int16 arithmetic on every frame)."""
     rng = np.random.default_rng(seed)
-    n = rng.normal(0.0, sigma, (_NOISE_BANK, h + _NOISE_PAD, w + _NOISE_PAD, 3))
+    n = sigma * rng.standard_normal((_NOISE_BANK, h + _NOISE_PAD, w + _NOISE_PAD, 3), np.float32)
     n = np.clip(np.round(n), -255, 255)
     pos = np.asarray(np.maximum(n, 0), dtype=np.uint8)
     neg = np.asarray(np.maximum(-n, 0), dtype=np.uint8)
