@@ -1,0 +1,416 @@
+"""The servo node's logic without ROS: image -> perception -> behaviour -> Limiter, plus the
+watchdog. Times are passed in (seconds on the node's ROS clock), so it is unit-tested
+without DDS; ``servo_node`` only converts messages and publishes what this returns.
+
+Safety (issue 6), all here so that it is tested without a robot:
+
+- every command goes through ``Limiter`` (seed 002: saturate "just before publishing",
+  whatever the mode) and a non-finite one becomes a stop;
+- an image older than ``max_image_age`` (header stamp vs. now) is not acted on, and one
+  stamped further than that in the future (clocks out of sync) neither;
+- ``tick(now)`` returns a zero command once when no usable image has arrived for
+  ``image_timeout`` s, or when the target has been out of sight longer than the behaviour
+  allows (``lost_target_timeout``, by default from the behaviour's own timeouts);
+- ``shutdown()`` returns the zero command the node publishes on SIGINT/SIGTERM.
+
+Stops bypass the Limiter's acceleration ramp (stopping must not wait) and reset it, so the
+next motion ramps up from zero again.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from markerservo.behaviors import Behavior, make_behavior
+from markerservo.camera import CameraModel
+from markerservo.control.limits import Limiter, limits_for
+from markerservo.errors import MarkerServoError
+from markerservo.markers import DEFAULT_DICTIONARY, ColorOrder, Detector
+from markerservo.messages import Command, Observation, Odometry
+from markerservo.perception import Perception
+from markerservo.pose import R_BASE_OPTICAL, MarkerSizes, rot_x, rot_y, rot_z, se3
+
+Mat = NDArray[np.float64]
+
+# The TurtleBot3 Burger's Raspberry Pi camera as mounted in the chase scene
+# (src/markerservo/sim/scenes/chase.yaml: x 0.04, z 0.10, no pitch).
+TURTLEBOT3_CAMERA_POSE = (0.04, 0.0, 0.10, 0.0, 0.0, 0.0)
+
+WATCHDOG_NO_IMAGE = "no_image"
+WATCHDOG_TARGET_LOST = "target_lost"
+
+
+@dataclass(frozen=True)
+class ServoConfig:
+    """Parameters of the ``markerservo_servo`` node (every field is a ROS parameter).
+
+    The behaviour's own parameters are ROS parameters too, under ``behavior_params.``
+    (declared by the node from the behaviour's dataclass).
+    """
+
+    behavior: str = field(
+        default="chase", metadata={"help": "chase | search-and-stop | pick-and-follow"}
+    )
+    robot_type: str = field(
+        default="turtlebot3_burger",
+        metadata={"help": "velocity/acceleration limits: turtlebot3_burger | robomaster_ep"},
+    )
+    dictionaries: tuple[str, ...] = field(
+        default=(DEFAULT_DICTIONARY,), metadata={"help": "marker dictionaries"}
+    )
+    marker_size: float = field(
+        default=0.10, metadata={"help": "default marker edge (black square), metres"}
+    )
+    marker_sizes: str = field(
+        default="", metadata={"help": "per-id sizes, e.g. '74=0.15,55-57=0.04' (metres)"}
+    )
+    camera_file: str = field(
+        default="", metadata={"help": "calibration file; overrides CameraInfo when set"}
+    )
+    use_rectified: bool = field(
+        default=False, metadata={"help": "input is rectified: use CameraInfo P, no distortion"}
+    )
+    camera_pose: tuple[float, ...] = field(
+        default=TURTLEBOT3_CAMERA_POSE,
+        metadata={
+            "help": "camera body frame in base_link: x y z (m) roll pitch yaw (rad, REP-103; "
+            "pitch > 0 looks down); the optical frame follows"
+        },
+    )
+    image_topic: str = field(default="camera/image_raw", metadata={"help": "image topic"})
+    camera_info_topic: str = field(
+        default="", metadata={"help": "CameraInfo topic; empty = sibling camera_info"}
+    )
+    compressed: bool = field(default=False, metadata={"help": "subscribe <image_topic>/compressed"})
+    odom_topic: str = field(
+        default="odom", metadata={"help": "nav_msgs/Odometry (behaviours that measure motion)"}
+    )
+    cmd_vel_topic: str = field(default="cmd_vel", metadata={"help": "velocity command topic"})
+    twist_stamped: bool = field(
+        default=False,
+        metadata={"help": "publish TwistStamped (ROS 2 Jazzy TurtleBot3) instead of Twist"},
+    )
+    cmd_frame_id: str = field(
+        default="base_link", metadata={"help": "TwistStamped header.frame_id"}
+    )
+    state_topic: str = field(
+        default="servo/state", metadata={"help": "std_msgs/String JSON: state, errors, reason"}
+    )
+    gripper_topic: str = field(
+        default="gripper_command", metadata={"help": "std_msgs/String 'open' / 'close'"}
+    )
+    image_timeout: float = field(
+        default=0.5, metadata={"help": "publish zero velocity after this long without images (s)"}
+    )
+    max_image_age: float = field(
+        default=0.3,
+        metadata={"help": "images older than this (stamp vs. clock) are not acted on (s; 0 off)"},
+    )
+    lost_target_timeout: float = field(
+        default=-1.0,
+        metadata={"help": "zero velocity when no target for this long (s); < 0: the behaviour's"},
+    )
+    watchdog_period: float = field(default=0.05, metadata={"help": "watchdog timer period (s)"})
+    max_reprojection_error_px: float = field(
+        default=3.0, metadata={"help": "drop poses with a larger RMS reprojection error (px)"}
+    )
+    state_period: float = field(
+        default=0.5, metadata={"help": "servo/state at least this often (s); also on change"}
+    )
+    log_throttle_period: float = field(
+        default=5.0, metadata={"help": "the same error is logged at most once per this many s"}
+    )
+
+    def __post_init__(self) -> None:
+        if len(self.camera_pose) != 6:
+            raise MarkerServoError(
+                f"camera_pose needs 6 numbers x y z roll pitch yaw, got {list(self.camera_pose)}"
+            )
+        for name in ("image_timeout", "watchdog_period", "state_period", "log_throttle_period"):
+            if not getattr(self, name) > 0:
+                raise MarkerServoError(f"{name} must be > 0 s, got {getattr(self, name)}")
+        if not self.max_image_age >= 0:
+            raise MarkerServoError(f"max_image_age must be >= 0 s, got {self.max_image_age}")
+        if not self.image_topic or not self.cmd_vel_topic:
+            raise MarkerServoError("image_topic and cmd_vel_topic must not be empty")
+        limits_for(self.robot_type)  # an unknown robot fails at start, not at the first image
+
+    def sizes(self) -> MarkerSizes:
+        spec = (
+            f"{self.marker_size!r},{self.marker_sizes}" if self.marker_sizes else self.marker_size
+        )
+        return MarkerSizes.parse(spec)
+
+    def T_base_cam(self) -> Mat:
+        return camera_pose_to_T(self.camera_pose)
+
+    def resolved_camera_info_topic(self) -> str:
+        if self.camera_info_topic:
+            return self.camera_info_topic
+        base = self.image_topic.rstrip("/")
+        parent = base.rsplit("/", 1)[0] if "/" in base else ""
+        return f"{parent}/camera_info" if parent else "camera_info"
+
+    def resolved_image_topic(self) -> str:
+        return self.image_topic.rstrip("/") + ("/compressed" if self.compressed else "")
+
+
+def camera_pose_to_T(pose: tuple[float, ...] | list[float]) -> Mat:
+    """T_base_cam (optical frame) from the camera body pose x y z roll pitch yaw in base_link.
+
+    The body frame is REP-103 (x forward, z up) rotated by R = Rz(yaw) Ry(pitch) Rx(roll)
+    (ROS fixed-axis RPY); the optical frame (z forward, x right, y down) is R_BASE_OPTICAL
+    from it, as ``pose.forward_camera`` does.
+    """
+    x, y, z, roll, pitch, yaw = (float(v) for v in pose)
+    if not all(math.isfinite(v) for v in (x, y, z, roll, pitch, yaw)):
+        raise MarkerServoError(f"camera_pose must be finite, got {list(pose)}")
+    R = rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
+    return se3(R @ R_BASE_OPTICAL, [x, y, z])
+
+
+def default_lost_target_timeout(bhv: Behavior[Any]) -> float:
+    """How long a behaviour may look for its target: lost_timeout + search_timeout when it
+    has one, else lost_timeout + two full search turns at search_w, else 30 s."""
+    p = bhv.params
+    lost = float(getattr(p, "lost_timeout", 0.0) or 0.0)
+    search_timeout = getattr(p, "search_timeout", None)
+    if isinstance(search_timeout, int | float) and search_timeout > 0:
+        return lost + float(search_timeout)
+    w = getattr(p, "search_w", None)
+    if isinstance(w, int | float) and math.isfinite(w) and w != 0:
+        return lost + 2 * 2 * math.pi / abs(float(w))
+    return 30.0
+
+
+def _target_in_view(obs: Observation, telemetry: dict[str, float]) -> bool:
+    """The behaviour's target (telemetry target_id) is in this frame; any marker when the
+    behaviour names none."""
+    tid = telemetry.get("target_id", math.nan)
+    if math.isfinite(tid):
+        return any(m.id == int(tid) for m in obs.markers)
+    return bool(obs.markers)
+
+
+@dataclass(frozen=True)
+class ServoStep:
+    """What the node publishes after one input: a command (None: publish nothing) and why."""
+
+    command: Command | None
+    stamp: float  # the image stamp the command answers (now for watchdog stops)
+    reason: str = ""
+    error: str | None = None  # set when the image was not acted on
+    error_kind: str = ""
+
+
+class ServoCore:
+    """Perception + behaviour + Limiter + watchdog for one robot; one call per image."""
+
+    def __init__(
+        self,
+        config: ServoConfig,
+        behavior_params: dict[str, Any] | None = None,
+        camera: CameraModel | None = None,
+        start: float = 0.0,
+    ) -> None:
+        self.config = config
+        self.behavior: Behavior[Any] = make_behavior(config.behavior, **(behavior_params or {}))
+        self.limiter = Limiter(limits_for(config.robot_type))
+        self.detector = Detector(list(config.dictionaries))
+        self.sizes = config.sizes()
+        self.T_base_cam = config.T_base_cam()
+        self.fixed_camera = bool(config.camera_file)
+        if config.camera_file:
+            camera = CameraModel.load(config.camera_file)
+        self._camera = camera
+        self._perception: Perception | None = None
+        self.lost_target_timeout = (
+            config.lost_target_timeout
+            if config.lost_target_timeout >= 0
+            else default_lost_target_timeout(self.behavior)
+        )
+        self.odometry: Odometry | None = None
+        self.start = start
+        self.last_image_rx = math.nan  # node time of the last image acted on
+        self.last_stamp = math.nan  # its header stamp
+        self.last_target_seen = math.nan
+        self.watchdog: str | None = None  # the watchdog's reason while it holds the robot
+        self.last_command = Command.stop()
+        self.frames = 0
+        self.errors: Counter[str] = Counter()
+        self.last_error = ""
+        self.stopped = False
+
+    # --- inputs -------------------------------------------------------------------------
+    @property
+    def camera(self) -> CameraModel | None:
+        return self._camera
+
+    def update_camera(self, model: CameraModel) -> bool:
+        """A new CameraInfo model; True when it changed. Ignored with ``camera_file``."""
+        if self.fixed_camera:
+            return False
+        old = self._camera
+        self._camera = model
+        changed = not (
+            old is not None
+            and old.model == model.model
+            and (old.width, old.height) == (model.width, model.height)
+            and np.array_equal(old.K, model.K)
+            and np.array_equal(old.dist, model.dist)
+        )
+        if changed:
+            self._perception = None
+        return changed
+
+    def update_odometry(self, odom: Odometry) -> None:
+        self.odometry = odom
+
+    def _perception_for(self, image: NDArray[Any]) -> Perception:
+        cam = self._camera
+        if cam is None:
+            raise MarkerServoError(
+                "no camera model yet: waiting for CameraInfo on "
+                f"'{self.config.resolved_camera_info_topic()}' (or set the camera_file parameter)"
+            )
+        h, w = image.shape[:2]
+        if cam.width is None or cam.height is None:
+            cam = cam.with_size(w, h)
+        elif (cam.width, cam.height) != (w, h):
+            src = self.config.camera_file or "CameraInfo"
+            raise MarkerServoError(
+                f"image is {w}x{h} but the camera model ({src}) is {cam.width}x{cam.height}; "
+                "publish the matching CameraInfo or give a calibration for this resolution"
+            )
+        p = self._perception
+        if p is None or p.camera is not cam:
+            p = Perception(
+                camera=cam,
+                detector=self.detector,
+                sizes=self.sizes,
+                T_base_cam=self.T_base_cam,
+                max_reprojection_error_px=self.config.max_reprojection_error_px,
+            )
+            self._perception = p
+        return p
+
+    def _reject(self, kind: str, text: str, stamp: float) -> ServoStep:
+        self.errors[kind] += 1
+        self.last_error = text
+        return ServoStep(None, stamp, error=text, error_kind=kind)
+
+    def on_image(
+        self, image: NDArray[Any], color: ColorOrder, stamp: float, now: float
+    ) -> ServoStep:
+        """Perceive, step the behaviour at t = ``stamp``, limit. ``now`` is the node clock."""
+        if self.stopped:
+            return ServoStep(None, stamp, reason="shut down")
+        age = now - stamp
+        limit = self.config.max_image_age
+        if limit > 0 and age > limit:
+            return self._reject(
+                "stale_image",
+                f"image is {age:.3f} s old (max_image_age {limit:g} s): not acted on",
+                stamp,
+            )
+        if limit > 0 and -age > limit:
+            return self._reject(
+                "future_image",
+                f"image stamp is {-age:.3f} s in the future: the camera's and this computer's "
+                "clocks disagree (synchronise them, e.g. chrony) or set max_image_age to 0",
+                stamp,
+            )
+        if math.isfinite(self.last_stamp) and stamp <= self.last_stamp:
+            return self._reject(
+                "out_of_order",
+                f"image stamp {stamp:.3f} is not after the previous one {self.last_stamp:.3f}",
+                stamp,
+            )
+        try:
+            perception = self._perception_for(image)
+            percept = perception.perceive(image, stamp, self.odometry, color)
+        except MarkerServoError as exc:
+            kind = "no_camera" if self._camera is None else "bad_image"
+            return self._reject(kind, str(exc), stamp)
+        dt = 0.0 if math.isnan(self.last_stamp) else stamp - self.last_stamp
+        self.last_stamp = stamp
+        self.last_image_rx = now
+        self.frames += 1
+        if math.isnan(self.last_target_seen):
+            self.last_target_seen = now  # the search starts with the first image
+        raw = self.behavior.step(percept.observation)
+        if _target_in_view(percept.observation, self.behavior.telemetry()):
+            self.last_target_seen = now
+        if now - self.last_target_seen > self.lost_target_timeout:
+            return self.stop(
+                WATCHDOG_TARGET_LOST,
+                f"no target for {now - self.last_target_seen:.1f} s "
+                f"(lost_target_timeout {self.lost_target_timeout:.1f} s)",
+                stamp,
+                gripper=raw.gripper,
+            )
+        if self.watchdog is not None:
+            self.watchdog = None  # images (and the target) are back: the behaviour drives
+        cmd = self.limiter.apply(raw, dt)
+        self.last_command = cmd
+        return ServoStep(cmd, stamp, reason=self.behavior.state)
+
+    def stop(self, why: str, text: str, stamp: float, gripper: Any = None) -> ServoStep:
+        self.limiter.reset()
+        cmd = Command.stop(gripper)
+        self.last_command = cmd
+        new = self.watchdog != why
+        self.watchdog = why
+        self.last_error = text if new else self.last_error
+        return ServoStep(cmd, stamp, reason=f"watchdog: {why}: {text}")
+
+    def tick(self, now: float) -> ServoStep | None:
+        """The watchdog timer: a zero command once when images stop (None otherwise)."""
+        if self.stopped:
+            return None
+        since = now - (self.start if math.isnan(self.last_image_rx) else self.last_image_rx)
+        if since > self.config.image_timeout and self.watchdog != WATCHDOG_NO_IMAGE:
+            self.errors[WATCHDOG_NO_IMAGE] += 1
+            return self.stop(
+                WATCHDOG_NO_IMAGE,
+                f"no usable image for {since:.2f} s (image_timeout "
+                f"{self.config.image_timeout:g} s)",
+                now,
+            )
+        return None
+
+    def shutdown(self, now: float) -> ServoStep:
+        """The zero command sent when the node stops; later images are ignored."""
+        step = self.stop("shutdown", "node shutting down", now)
+        self.stopped = True
+        return step
+
+    # --- state --------------------------------------------------------------------------
+    def state(self, now: float) -> dict[str, Any]:
+        """The JSON published on ``servo/state``."""
+        b = self.behavior
+        c = self.last_command
+        tel = {k: (v if math.isfinite(v) else None) for k, v in b.telemetry().items()}
+        age = now - self.last_image_rx if math.isfinite(self.last_image_rx) else None
+        return {
+            "behavior": b.name,
+            "state": "SHUTDOWN" if self.stopped else b.state,
+            "watchdog": self.watchdog,
+            "done": b.done,
+            "success": b.success,
+            "reason": b.reason,
+            "command": {"v": c.v, "vy": c.vy, "w": c.w, "gripper": c.gripper},
+            "telemetry": tel,
+            "frames": self.frames,
+            "since_last_image_s": None if age is None else round(age, 3),
+            "camera_ready": self._camera is not None,
+            "errors": dict(self.errors),
+            "last_error": self.last_error,
+            "stamp": now,
+        }

@@ -1,0 +1,291 @@
+"""``markerservo_servo``: a behaviour on a ROS image stream, velocity commands out.
+
+Run: ``markerservo ros servo chase [--params-file F] [--ros-args ...]`` or
+``python -m markerservo.ros.servo_node chase [--params-file F] [--ros-args ...]``.
+The rclpy shell of ``ServoCore``: it converts messages, publishes ``cmd_vel`` (Twist, or
+TwistStamped with ``twist_stamped``), ``servo/state`` (JSON) and gripper requests, and
+runs the watchdog on a timer. SIGINT and SIGTERM publish a zero command, wait (bounded)
+until the subscribers have it, then exit. Topics are relative: ``-r __ns:=/robot1``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import signal
+import sys
+import time
+import typing
+from collections.abc import Sequence
+from types import FrameType
+from typing import Any
+
+from markerservo.errors import MarkerServoError
+from markerservo.ros._rclpy import missing_ros_error
+
+try:
+    import rclpy
+    from geometry_msgs.msg import Twist, TwistStamped
+    from nav_msgs.msg import Odometry as OdometryMsg
+    from rcl_interfaces.msg import ParameterDescriptor
+    from rclpy.duration import Duration
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.signals import SignalHandlerOptions
+    from sensor_msgs.msg import CameraInfo, CompressedImage, Image
+    from std_msgs.msg import String
+except ImportError as _exc:  # pragma: no cover - only without the ros extra
+    raise missing_ros_error(_exc) from _exc
+
+from markerservo.behaviors import BEHAVIORS, make_behavior
+from markerservo.messages import Command
+from markerservo.ros import convert, params, qos
+from markerservo.ros.servo_core import ServoConfig, ServoCore, ServoStep
+from markerservo.ros.throttle import Throttle
+
+NODE_NAME = "markerservo_servo"
+BEHAVIOR_PREFIX = "behavior_params"
+FLUSH_TIMEOUT_S = 1.0  # how long shutdown waits for the zero command to be acknowledged
+
+
+def behavior_param_defaults(name: str) -> dict[str, Any]:
+    """The behaviour's parameters and defaults (tuples as lists, for ROS arrays)."""
+    bhv = make_behavior(name)
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(bhv.params):
+        v = getattr(bhv.params, f.name)
+        out[f.name] = list(v) if isinstance(v, tuple) else v
+    return out
+
+
+class ServoNode(Node):
+    """Thin shell around ServoCore; never dies on a bad frame, always stops the robot."""
+
+    def __init__(self, node_name: str = NODE_NAME, **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.cfg = params.declare(self, ServoConfig)
+        self.behavior_params = self._declare_behavior_params(self.cfg.behavior)
+        now = self._now()
+        self.core = ServoCore(self.cfg, self.behavior_params, start=now)
+        self.throttle = Throttle(self.cfg.log_throttle_period)
+        log = self.get_logger()
+
+        cmd_type = TwistStamped if self.cfg.twist_stamped else Twist
+        self.pub_cmd = self.create_publisher(cmd_type, self.cfg.cmd_vel_topic, qos.command_qos())
+        self.pub_state = self.create_publisher(String, self.cfg.state_topic, qos.output_qos())
+        self.pub_gripper = self.create_publisher(String, self.cfg.gripper_topic, qos.command_qos())
+        img_type = CompressedImage if self.cfg.compressed else Image
+        self.sub_image = self.create_subscription(
+            img_type, self.cfg.resolved_image_topic(), self.on_image, qos.sensor_qos()
+        )
+        self.sub_info = None
+        if not self.core.fixed_camera:
+            self.sub_info = self.create_subscription(
+                CameraInfo,
+                self.cfg.resolved_camera_info_topic(),
+                self.on_camera_info,
+                qos.sensor_qos(),
+            )
+        self.sub_odom = self.create_subscription(
+            OdometryMsg, self.cfg.odom_topic, self.on_odom, qos.sensor_qos()
+        )
+        self.watchdog_timer = self.create_timer(self.cfg.watchdog_period, self.on_watchdog)
+        self.state_timer = self.create_timer(self.cfg.state_period, self.publish_state)
+        self._last_state: tuple[str, str | None] | None = None
+        log.info(
+            f"servo '{self.core.behavior.name}' ({self.cfg.robot_type} limits) on "
+            f"{self.sub_image.topic_name} -> {self.pub_cmd.topic_name} ({cmd_type.__name__}); "
+            f"watchdog {self.cfg.image_timeout:g} s without images, "
+            f"{self.core.lost_target_timeout:.1f} s without target"
+        )
+
+    # --- parameters ---------------------------------------------------------------------
+    def _declare_behavior_params(self, name: str) -> dict[str, Any]:
+        """Each field of the behaviour's parameter dataclass as ``behavior_params.<field>``.
+
+        Dynamically typed (the behaviour coerces "0.3", 1 and true itself and reports bad
+        values); a ``None`` default is declared unset and passed on only when given.
+        """
+        if name.strip().lower().replace("_", "-") not in BEHAVIORS:
+            raise MarkerServoError(
+                f"unknown behaviour {name!r}; choose one of {', '.join(sorted(BEHAVIORS))}"
+            )
+        bhv = make_behavior(name)
+        hints = typing.get_type_hints(type(bhv.params))
+        out: dict[str, Any] = {}
+        for key, default in behavior_param_defaults(name).items():
+            desc = ParameterDescriptor(
+                name=f"{BEHAVIOR_PREFIX}.{key}",
+                description=f"{bhv.name} parameter, {hints.get(key)} (default {default!r})",
+                dynamic_typing=True,
+            )
+            value = self.declare_parameter(f"{BEHAVIOR_PREFIX}.{key}", default, desc).value
+            if value is not None and value != default:
+                out[key] = tuple(value) if isinstance(value, list) else value
+        return out
+
+    def _now(self) -> float:
+        return float(self.get_clock().now().nanoseconds) * 1e-9
+
+    # --- logging ------------------------------------------------------------------------
+    def _error(self, text: str) -> None:
+        msg = self.throttle.message(text, text, time.monotonic())
+        if msg is not None:
+            self.get_logger().warning(msg)
+
+    # --- callbacks ----------------------------------------------------------------------
+    def on_camera_info(self, msg: CameraInfo) -> None:
+        try:
+            model = convert.camera_info_to_model(msg, self.cfg.use_rectified)
+        except MarkerServoError as exc:
+            self._error(f"ignoring CameraInfo: {exc}")
+            return
+        first = self.core.camera is None
+        if self.core.update_camera(model):
+            self.get_logger().info(
+                f"{'camera model' if first else 'camera model changed'}: "
+                f"{model.width}x{model.height} fx={model.fx:.1f} fy={model.fy:.1f}"
+            )
+
+    def on_odom(self, msg: OdometryMsg) -> None:
+        try:
+            self.core.update_odometry(convert.odometry_from_msg(msg))
+        except MarkerServoError as exc:
+            self._error(f"ignoring odometry: {exc}")
+
+    def on_image(self, msg: Image | CompressedImage) -> None:
+        stamp = convert.stamp_to_seconds(msg.header.stamp)
+        try:
+            if isinstance(msg, CompressedImage):
+                image, color = convert.compressed_to_numpy(msg)
+            else:
+                image, color = convert.image_to_numpy(msg)
+            step = self.core.on_image(image, color, stamp, self._now())
+        except MarkerServoError as exc:
+            self._error(f"skipping image: {exc}")
+            return
+        except Exception as exc:  # a bug must not leave the robot driving: stop it
+            self._error(f"internal error on an image: {type(exc).__name__}: {exc}")
+            step = self.core.stop("internal", f"{type(exc).__name__}: {exc}", self._now())
+        if step.error is not None:
+            self._error(f"not acting on an image: {step.error}")
+        self.publish_step(step)
+
+    def on_watchdog(self) -> None:
+        try:
+            step = self.core.tick(self._now())
+            if step is not None:
+                self.get_logger().warning(f"stopping the robot: {step.reason}")
+                self.publish_step(step)
+        except Exception as exc:  # a timer callback that raises would stop the spin
+            self._error(f"watchdog failed: {type(exc).__name__}: {exc}")
+
+    # --- output -------------------------------------------------------------------------
+    def publish_command(self, cmd: Command, stamp: float) -> None:
+        twist = convert.command_to_twist(cmd)
+        if self.cfg.twist_stamped:
+            out = TwistStamped()
+            out.header = convert.make_header(self.cfg.cmd_frame_id, max(stamp, 0.0))
+            out.twist = twist
+            self.pub_cmd.publish(out)
+        else:
+            self.pub_cmd.publish(twist)
+        if cmd.gripper is not None:
+            self.pub_gripper.publish(String(data=cmd.gripper))
+
+    def publish_step(self, step: ServoStep) -> None:
+        if step.command is not None:
+            self.publish_command(step.command, step.stamp)
+        key = (self.core.behavior.state, self.core.watchdog)
+        if key != self._last_state:
+            self._last_state = key
+            self.publish_state()
+
+    def publish_state(self) -> None:
+        self.pub_state.publish(String(data=json.dumps(self.core.state(self._now()))))
+
+    def stop_robot(self) -> None:
+        """Zero command, then wait (bounded) until reliable subscribers acknowledged it."""
+        step = self.core.shutdown(self._now())
+        self.publish_step(step)
+        self.publish_state()
+        assert step.command is not None
+        self.pub_cmd.wait_for_all_acked(Duration(seconds=FLUSH_TIMEOUT_S))
+        self.pub_state.wait_for_all_acked(Duration(seconds=FLUSH_TIMEOUT_S / 2))
+
+
+def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt
+
+
+def run(
+    argv: Sequence[str] | None = None,
+    params_file: str | None = None,
+    behavior: str | None = None,
+) -> int:
+    """Init rclpy with ``argv``, spin the servo until SIGINT/SIGTERM, then stop the robot."""
+    args = params.ros_args(list(sys.argv[1:] if argv is None else argv), params_file)
+    if behavior is not None:
+        args += ["--ros-args", "-p", f"behavior:={behavior}"]
+    # Our own handlers: rclpy's would shut the context down before the zero command is sent.
+    rclpy.init(args=[NODE_NAME, *args], signal_handler_options=SignalHandlerOptions.NO)
+    old = {s: signal.signal(s, _raise_interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    executor = SingleThreadedExecutor()
+    try:
+        node = ServoNode()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        # A second Ctrl-C must not interrupt the stop.
+        for s in old:
+            signal.signal(s, signal.SIG_IGN)
+        if node is not None:
+            try:
+                node.stop_robot()
+            finally:
+                executor.shutdown(timeout_sec=0.1)
+                node.destroy_node()
+        for s, h in old.items():
+            signal.signal(s, h)
+        rclpy.try_shutdown()
+    return 0
+
+
+def usage() -> str:
+    rows = params.help_table(ServoConfig)
+    width = max(len(r[0]) for r in rows)
+    lines = [
+        "usage: python -m markerservo.ros.servo_node BEHAVIOUR [--params-file F] [--ros-args ...]",
+        "",
+        f"BEHAVIOUR: {', '.join(sorted(BEHAVIORS))}",
+        f"ROS 2 node {NODE_NAME}; parameters (-p name:=value or a params YAML under",
+        f"'/**/{NODE_NAME}: ros__parameters:'):",
+    ]
+    lines += [f"  {n:<{width}}  {t:<8} {d:<30} {h}" for n, t, d, h in rows]
+    lines.append(f"behaviour parameters: {BEHAVIOR_PREFIX}.<name> (e.g. -p {BEHAVIOR_PREFIX}.")
+    lines.append("d_desired:=0.3); `markerservo sim --help` lists them per behaviour")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m markerservo.ros.servo_node [BEHAVIOUR] ...``: user errors are one line."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    head = args[: args.index("--ros-args")] if "--ros-args" in args else args
+    if "-h" in head or "--help" in head:
+        print(usage())
+        return 0
+    behavior = None
+    if head and not head[0].startswith("-"):
+        behavior = args.pop(0)
+    try:
+        return run(args, behavior=behavior)
+    except MarkerServoError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
