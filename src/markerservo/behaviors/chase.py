@@ -29,6 +29,10 @@ class ChaseBehaviorParams:
     hold time before searching; ``resume_distance`` / ``resume_angle``: leave STOPPED when
     |e_d| or |e_θ| exceed them (1.5x the stop thresholds); ``finish_on_goal``: end the
     behaviour (done, success) on reaching STOPPED instead of standing guard.
+    ``stop_margin`` (m) / ``stop_angle_margin`` (rad): the law stops that far *inside* the
+    seed's band. The P-law creeps up to the band's edge at k_lin·5 cm/s, so stopping on the
+    edge itself leaves the true error within a millimetre of 5 cm, and perception noise
+    decides which side; the margin keeps the true final error inside the seed's thresholds.
     """
 
     k_lin: float = ChaseParams.k_lin
@@ -42,6 +46,8 @@ class ChaseBehaviorParams:
     lost_timeout: float = 1.0
     resume_distance: float = 0.075
     resume_angle: float = math.radians(15.0)
+    stop_margin: float = 0.01
+    stop_angle_margin: float = math.radians(2.0)
     target_id: int | None = None
     finish_on_goal: bool = False
     max_stale_time: float = 0.5
@@ -63,8 +69,8 @@ class ChaseBehaviorParams:
             self.d_desired,
             self.v_max,
             self.w_max,
-            self.stop_distance,
-            self.stop_angle,
+            max(0.0, self.stop_distance - self.stop_margin),
+            max(0.0, self.stop_angle - self.stop_angle_margin),
         )
 
 

@@ -1,0 +1,58 @@
+"""Issue 4 must-show: the chase behaviour in closed loop on rendered images.
+
+50 seeded starts with the marker 0.5-3 m away at any bearing (behind the robot included)
+all end STOPPED within seed 000's thresholds, judged against ground truth; and a marker
+moving sideways at 0.1 m/s stays in view in >= 95 % of frames after first sight.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from markerservo.runner import RunConfig, run
+from markerservo.sim.world import World
+
+
+def random_start(seed: int) -> dict[str, object]:
+    """Scene overrides: the marker on a wall-free spot, the robot 0.5-3 m in front of its face
+    (within 40 deg of its normal, so the face is readable) with any heading."""
+    rng = np.random.default_rng(1000 + seed)
+    distance = rng.uniform(0.5, 3.0)
+    off_normal = rng.uniform(-math.radians(40), math.radians(40))
+    bearing = rng.uniform(-math.pi, math.pi)  # where the marker is, seen from the robot
+    facing = math.pi  # the marker at x = 2.5 looks towards -x
+    mx, my = 2.5, 0.0
+    rx = mx + distance * math.cos(facing + off_normal)
+    ry = my + distance * math.sin(facing + off_normal)
+    to_marker = math.atan2(my - ry, mx - rx)
+    heading = to_marker - bearing
+    return {
+        "room": {"size": [7.0, 7.0], "center": [0.0, 0.0]},
+        "robots": {"tb3": {"pose": [rx, ry, math.degrees(heading)]}},
+        "markers": [
+            {"id": 0, "size": 0.10, "upright": {"x": mx, "y": my, "z": 0.10, "facing_deg": 180.0}}
+        ],
+    }
+
+
+@pytest.mark.parametrize("seed", range(50))
+def test_chase_from_a_random_start_stops_within_the_seed_thresholds(seed: int) -> None:
+    world = World.from_scene("chase", seed=seed, overrides=random_start(seed))
+    result = run(RunConfig("chase", "chase", seed=seed, duration=60.0, out_dir=None), world=world)
+    m = result.metrics
+    assert m["state"] == "STOPPED", m["reason"]
+    assert m["success"]
+    assert abs(m["true_final_distance_error_m"]) < 0.05, m
+    assert abs(m["true_final_heading_error_deg"]) < 10.0, m
+    assert m["collisions"] == 0
+
+
+def test_lateral_marker_at_0p1_m_s_stays_in_view() -> None:
+    result = run(
+        RunConfig("chase", "chase_moving", seed=3, duration=40.0, out_dir=None, settle_s=None)
+    )
+    m = result.metrics
+    assert m["seen_after_first_sight"] >= 0.95, m
