@@ -94,7 +94,7 @@ class MarkerDecal:
         ppc = 1
         while ppc < cell_px and ppc < 64:
             ppc *= 2
-        return marker_texture(self.dictionary, self.marker_id, self.quiet_cells, max(ppc, 2))
+        return marker_texture(self.dictionary, self.marker_id, self.quiet_cells, ppc)
 
 
 @dataclass(frozen=True, eq=False)

@@ -462,7 +462,7 @@ class World:
         self._pending: list[tuple[float, str, float, Image, _VisibilityJob]] = []
         self._visible: dict[str, _VisibilityJob] = {}  # of the last frame delivered
         self._visible_stamp: dict[str, float] = {}
-        self._wall_start = _time.monotonic()
+        self._wall_start: float | None = None  # realtime pacing starts at the first step
         self._build_static()
 
     # --- construction -------------------------------------------------------------------
@@ -790,10 +790,11 @@ class World:
                 keep.append(item)
         self._pending = keep
         if self.realtime:
+            if self._wall_start is None:
+                self._wall_start = _time.monotonic() - t0
             lag = self._wall_start + t_end - _time.monotonic()
             if lag > 0:
                 _time.sleep(lag)
-        del t0
         return SimObservation(
             time=t_end,
             images=images,
