@@ -50,9 +50,28 @@ def test_chase_from_a_random_start_stops_within_the_seed_thresholds(seed: int) -
     assert m["collisions"] == 0
 
 
+LATERAL = {
+    # the marker crosses the robot's view 1.4 m ahead, sliding +-0.3 m sideways at 0.1 m/s
+    "robots": {"tb3": {"pose": [-0.8, 0.0, 0.0]}},
+    "markers": [
+        {
+            "id": 0,
+            "size": 0.10,
+            "upright": {"x": 0.6, "y": 0.0, "z": 0.10, "facing_deg": 180.0},
+            "motion": {"path": [[0.6, -0.3], [0.6, 0.3]], "speed": 0.1, "mode": "pingpong"},
+        }
+    ],
+}
+
+
 def test_lateral_marker_at_0p1_m_s_stays_in_view() -> None:
+    """At a 0.5 m following distance the P-law keeps the sliding marker in view. (At the
+    seed's 0.2 m a 10 cm marker fills the 62 deg view, so any sideways motion of its own
+    width takes it out: that is the answer to seed question 3, see `bench lateral`.)"""
+    world = World.from_scene("chase_moving", seed=3, overrides=LATERAL)
     result = run(
-        RunConfig("chase", "chase_moving", seed=3, duration=40.0, out_dir=None, settle_s=None)
-    )
-    m = result.metrics
-    assert m["seen_after_first_sight"] >= 0.95, m
+        RunConfig("chase", "chase_moving", seed=3, duration=40.0, out_dir=None, settle_s=None,
+                  params={"d_desired": 0.5}),
+        world=world,
+    )  # fmt: skip
+    assert result.metrics["seen_after_first_sight"] >= 0.95, result.metrics
