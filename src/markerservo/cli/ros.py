@@ -39,3 +39,53 @@ def detector(
 
     code = run(list(ctx.args), None if params_file is None else str(params_file))
     raise typer.Exit(code)
+
+
+@app.command("servo", context_settings=ROS_CONTEXT)
+def servo(
+    ctx: typer.Context,
+    behavior: str = typer.Argument(
+        ..., help="behaviour to run: chase | search-and-stop | pick-and-follow"
+    ),
+    params_file: Path | None = typer.Option(
+        None,
+        "--params-file",
+        help="ROS 2 params YAML (node name markerservo_servo or /**); "
+        "same as --ros-args --params-file F",
+    ),
+) -> None:
+    """Run a behaviour on a ROS image stream; publish cmd_vel (Twist or TwistStamped).
+
+    Zero velocity when images stop (image_timeout), the target is lost too long, or the
+    node is stopped (SIGINT/SIGTERM). Example:
+    markerservo ros servo chase --ros-args -r __ns:=/robot1 -p twist_stamped:=true
+    """
+    from markerservo.ros._rclpy import require_ros
+
+    require_ros()
+    from markerservo.ros.servo_node import run
+
+    code = run(list(ctx.args), None if params_file is None else str(params_file), behavior)
+    raise typer.Exit(code)
+
+
+@app.command("sim", context_settings=ROS_CONTEXT)
+def sim(
+    ctx: typer.Context,
+    params_file: Path | None = typer.Option(
+        None,
+        "--params-file",
+        help="ROS 2 params YAML (node name markerservo_sim or /**)",
+    ),
+) -> None:
+    """The simulator as a ROS 2 node: camera images, CameraInfo, odom out; cmd_vel in.
+
+    Example: markerservo ros sim --ros-args -p scene:=chase -r __ns:=/robot1
+    """
+    from markerservo.ros._rclpy import require_ros
+
+    require_ros()
+    from markerservo.ros.sim_node import run
+
+    code = run(list(ctx.args), None if params_file is None else str(params_file))
+    raise typer.Exit(code)
