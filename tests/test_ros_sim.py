@@ -173,3 +173,57 @@ def test_cutting_the_image_stream_brings_a_zero_twist_within_the_watchdog_time()
         assert servo.proc.wait(5) == 0, servo.output()[-2000:]
         tn.spin_until(lambda: False, 0.3)  # anything still in flight
         assert is_zero(timed.items[-1][1]), "the last command before exit was not zero"
+
+
+def test_two_robots_in_namespaces_each_reach_their_goal_without_crosstalk() -> None:
+    """/robot1 and /robot2, each with its own sim and servo, in one ROS graph."""
+    from geometry_msgs.msg import Twist
+    from std_msgs.msg import String
+
+    from markerservo.ros import qos
+
+    robots = {"robot1": 0, "robot2": 1}  # namespace -> sim seed (different noise)
+    with ros_domain() as env, TestNode("probe", env) as tn:
+        procs: list[NodeProcess] = []
+        try:
+            for ns, seed in robots.items():
+                for module, args in (
+                    (SIM, ["--ros-args", "-p", f"seed:={seed}"]),
+                    (SERVO, ["chase", "--ros-args"]),
+                ):
+                    p = NodeProcess(module, [*args, "-r", f"__ns:=/{ns}"], env)
+                    procs.append(p.__enter__())
+            truth = {ns: tn.collect(String, f"/{ns}/sim/truth") for ns in robots}
+            state = {ns: tn.collect(String, f"/{ns}/servo/state") for ns in robots}
+            cmds = {ns: tn.collect(Twist, f"/{ns}/cmd_vel", qos.command_qos()) for ns in robots}
+            root = tn.collect(Twist, "/cmd_vel", qos.command_qos())
+            since = {ns: [math.nan] for ns in robots}
+
+            def both() -> bool:
+                return all([_held_stopped(state[ns], since[ns]) for ns in robots])
+
+            alive = lambda: all(p.alive() for p in procs)  # noqa: E731
+            if not tn.spin_until(both, 55.0, alive=alive):
+                _fail(
+                    "both robots did not hold STOPPED: "
+                    + str({ns: _state(state[ns].messages).get("state") for ns in robots}),
+                    *procs,
+                )
+            for ns in robots:
+                final = json.loads(truth[ns].messages[-1].data)
+                e_d, e_th = chase_errors(final, final["controlled"])
+                assert abs(e_d) < DISTANCE_TOLERANCE_M and abs(e_th) < HEADING_TOLERANCE_RAD
+                assert sum(not is_zero(c) for c in cmds[ns].messages) > 30
+                # exactly one servo commands each robot, and one sim listens
+                assert tn.node.count_publishers(f"/{ns}/cmd_vel") == 1
+                assert tn.node.count_subscribers(f"/{ns}/cmd_vel") >= 1
+                assert tn.node.count_publishers(f"/{ns}/camera/image_raw") == 1
+            assert root.messages == []  # nothing leaked into the root namespace
+            assert tn.node.count_publishers("/cmd_vel") == 0
+            names = {n for n, _ in tn.node.get_topic_names_and_types()}
+            assert {"/robot1/cmd_vel", "/robot2/cmd_vel"} <= names
+            # (/cmd_vel itself exists: the probe subscribes it to catch leaks)
+            assert not names & {"/servo/state", "/sim/truth", "/camera/image_raw", "/odom"}
+        finally:
+            for p in procs:
+                p.__exit__(None, None, None)
