@@ -23,16 +23,18 @@ err_console = Console(stderr=True, highlight=False, soft_wrap=True)
 
 def _register() -> None:
     # Imported here so that `markerservo --help` stays fast and one broken group is obvious.
-    from markerservo.cli import camera, detect, markers, plan, ros, sim, simrun
+    from markerservo.cli import bench, calibrate, camera, detect, markers, plan, ros, sim, simrun
 
     app.add_typer(camera.app, name="camera")
     app.add_typer(markers.app, name="markers")
     app.add_typer(sim.app, name="sim")
     app.add_typer(ros.app, name="ros")
+    calibrate.register(app)
     detect.register(app)
     plan.register(app)
     sim.register(app)
     simrun.register(sim.app, app)
+    bench.register(app)
 
 
 _register()
