@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
+from markerservo.boards import DEFAULT_CHARUCO_DICTIONARY, make_board, write_board_pdf
 from markerservo.errors import MarkerServoError
 from markerservo.markers import DEFAULT_DICTIONARY, parse_ids
 from markerservo.sheets import A4_MM, SheetSpec, write_pdf, write_pngs
@@ -50,3 +51,28 @@ def generate(
         )
     paths = write_pngs(spec, p, min_dpi=dpi)
     err.print(f"wrote {len(paths)} PNG(s) to {p}/, each printing at {size_mm:g} mm")
+
+
+@app.command("board", no_args_is_help=True)
+def board(
+    out: str = typer.Option(..., "--out", "-o", help="board.pdf (vector PDF at true scale)."),
+    kind: str = typer.Option("chessboard", "--kind", "-k", help="chessboard or charuco."),
+    corners: str | None = typer.Option(
+        None, "--corners", help="Inner corners WxH, e.g. 8x6 (chessboards; ROS --size)."
+    ),
+    squares: str | None = typer.Option(None, "--squares", help="Squares WxH, e.g. 7x5."),
+    square_mm: float = typer.Option(..., "--square-mm", help="Square edge in mm."),
+    marker_mm: float | None = typer.Option(
+        None, "--marker-mm", help="ChArUco marker edge in mm (e.g. 0.75 x the square)."
+    ),
+    dictionary: str = typer.Option(
+        DEFAULT_CHARUCO_DICTIONARY, "--dict", "-d", help="ChArUco marker dictionary."
+    ),
+    page: str = typer.Option("auto", "--page", help="auto (A4, else A3), a4, a3 or letter."),
+) -> None:
+    """Write a printable chessboard or ChArUco calibration board (PDF at true scale)."""
+    marker = None if marker_mm is None else marker_mm / 1000.0
+    spec = make_board(kind, square_mm / 1000.0, corners, squares, marker, dictionary)
+    lay = write_board_pdf(spec, out, page)
+    pw, ph = lay.page_mm
+    err.print(f"wrote {out}: {spec.describe()} on {lay.page.upper()} ({pw:g} x {ph:g} mm)")

@@ -1,0 +1,434 @@
+"""Camera calibration from views of a chessboard or ChArUco board (seed 002: "we calibrated
+the camera using a checkerboard", ROS ``cameracalibrator.py --size 8x6 --square 0.08``).
+
+For every view the board's inner corners are found (``cv2.findChessboardCornersSB``, or
+``cv2.aruco.CharucoDetector``) and the view is screened: too few corners, blurred, or a
+near-duplicate of a view already kept. The intrinsics then minimise the reprojection
+error of seed 000 eq. (1), lambda [u v 1]^T = K [R|t] [X Y Z 1]^T with the lens model's
+distortion of the normalised coordinates, over all kept views (``cv2.calibrateCamera`` for
+plumb_bob, ``cv2.fisheye.calibrate`` for the equidistant fisheye). Views whose own error
+is far above the others' are dropped and the fit repeated.
+
+No I/O here: images come in as arrays and the result carries the coverage image; the
+``markerservo calibrate`` command reads files and writes the camera_info YAML.
+"""
+
+from __future__ import annotations
+
+import colorsys
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from markerservo.boards import BoardSpec
+from markerservo.camera import CameraModel
+from markerservo.errors import MarkerServoError
+from markerservo.markers import to_gray
+
+Model = Literal["plumb_bob", "fisheye"]
+FloatArray = NDArray[np.float64]
+
+MIN_VIEWS = 5
+DEFAULT_MAX_BLUR_PX = 5.0  # edge 10-90 % rise (px); sharp images ~1.5-3 px, OpenCV advises < ~3
+DEFAULT_DUPLICATE_FRACTION = 0.01  # mean corner shift, as a fraction of the image diagonal
+DEFAULT_OUTLIER_FACTOR = 3.0  # view RMS above this many times the median view RMS
+MIN_OUTLIER_PX = 0.5  # ...and above this, so that sub-pixel spreads never count
+COVERAGE_GRID = (8, 6)
+_BLUR_WINDOW = 21  # local contrast window (px): spans edges blurred up to sigma ~4 px
+_MIN_EDGE_CONTRAST = 40.0  # grey levels
+
+
+@dataclass(frozen=True, eq=False)
+class BoardView:
+    """The corners found in one image: Nx2 pixels, Nx3 board-frame points, the ChArUco
+    corner ids (None for a chessboard) and the edge blur (px) around the board."""
+
+    name: str
+    image_points: FloatArray
+    object_points: FloatArray
+    ids: NDArray[np.int32] | None
+    blur_px: float
+
+
+@dataclass(frozen=True, eq=False)
+class CalibrationResult:
+    """``per_image``: (name, RMS px) of every view used; ``rejected``: (name, reason).
+
+    ``coverage`` is a BGR image of the frame with every corner drawn (coloured by view)
+    over a grid whose cells are green where corners were seen; ``coverage_fraction`` is
+    the share of those cells.
+    """
+
+    camera: CameraModel
+    rms_px: float
+    per_image: list[tuple[str, float]]
+    rejected: list[tuple[str, str]]
+    coverage: NDArray[np.uint8]
+    coverage_fraction: float
+    views: list[BoardView] = field(default_factory=list)
+
+
+# --- corner finding -------------------------------------------------------------------
+_SB_FLAGS = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE  # ACCURACY: 4x slower
+_CLASSIC_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+_SUBPIX = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 40, 1e-3)
+
+
+def _refine(gray: NDArray[np.uint8], pts: NDArray[Any], cols: int) -> FloatArray:
+    """cornerSubPix with a window of ~0.3 of the smallest corner spacing (never reaching
+    the neighbouring corners)."""
+    p = np.asarray(pts, dtype=np.float32).reshape(-1, 2)
+    grid = p.reshape(-1, cols, 2)
+    steps = [np.linalg.norm(np.diff(grid, axis=1), axis=2).ravel()]
+    if grid.shape[0] > 1:
+        steps.append(np.linalg.norm(np.diff(grid, axis=0), axis=2).ravel())
+    spacing = float(np.min(np.concatenate(steps)))
+    win = int(np.clip(round(0.3 * spacing), 2, 15))
+    out = cv2.cornerSubPix(gray, p.reshape(-1, 1, 2).copy(), (win, win), (-1, -1), _SUBPIX)
+    return np.asarray(out, dtype=np.float64).reshape(-1, 2)
+
+
+def _refine_charuco(gray: NDArray[np.uint8], pts: FloatArray, board: BoardSpec) -> FloatArray:
+    """cornerSubPix again, with the window inside the white ring between a corner and the
+    markers (OpenCV's fixed window reaches into the markers on small boards, and its
+    homography-interpolated start is off on distorted lenses)."""
+    if len(pts) < 2:
+        return pts
+    d = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
+    np.fill_diagonal(d, np.inf)
+    spacing = float(np.median(d.min(axis=1)))  # one square, in pixels, near the corners
+    assert board.marker is not None
+    ring = 0.5 * (board.square - board.marker) / board.square * spacing
+    win = int(np.clip(math.floor(0.8 * ring), 2, 15))
+    out = np.asarray(pts, dtype=np.float32).reshape(-1, 1, 2).copy()
+    for _ in range(2):  # a second pass from the better start
+        out = np.asarray(cv2.cornerSubPix(gray, out, (win, win), (-1, -1), _SUBPIX), np.float32)
+    refined = np.asarray(out, dtype=np.float64).reshape(-1, 2)
+    # A corner that wandered more than the ring's width found some other edge: keep the
+    # detector's.
+    moved = np.linalg.norm(refined - pts, axis=1) > ring
+    refined[moved] = pts[moved]
+    return refined
+
+
+def _chessboard(gray: NDArray[np.uint8], board: BoardSpec) -> FloatArray | None:
+    """Classic detector + cornerSubPix (as ROS camera_calibration): on rendered boards its
+    corners were 0.05 px from the truth against 0.2 px for findChessboardCornersSB, which
+    is the fallback because it finds boards the classic one misses (blur, noise, glare)."""
+    pattern = board.inner_corners
+    ok, corners = cv2.findChessboardCorners(gray, pattern, flags=_CLASSIC_FLAGS)
+    if not ok or corners is None:
+        ok, corners = cv2.findChessboardCornersSB(gray, pattern, flags=_SB_FLAGS)
+        if not ok or corners is None:
+            return None
+    return _refine(gray, corners, pattern[0])
+
+
+def _charuco_detector(board: BoardSpec) -> cv2.aruco.CharucoDetector:
+    params = cv2.aruco.CharucoParameters()
+    params.tryRefineMarkers = True
+    return cv2.aruco.CharucoDetector(board.cv_board, params)
+
+
+def min_corners(board: BoardSpec) -> int:
+    """Corners a view needs: the whole chessboard, or 40 % of a ChArUco board (>= 6)."""
+    if board.kind == "chessboard":
+        return board.corner_count
+    return max(6, math.ceil(0.4 * board.corner_count))
+
+
+def find_corners(gray: NDArray[Any], board: BoardSpec) -> tuple[FloatArray, FloatArray] | str:
+    """(image points Nx2, object points Nx3) of the board's inner corners, or the reason
+    why the view is unusable ("board not found", "too few corners ...")."""
+    view = _find(np.asarray(gray), board, None)
+    if isinstance(view, str):
+        return view
+    return view[0], view[1]
+
+
+def _find(
+    gray: NDArray[Any], board: BoardSpec, detector: cv2.aruco.CharucoDetector | None
+) -> tuple[FloatArray, FloatArray, NDArray[np.int32] | None] | str:
+    gray = to_gray(gray, "gray") if gray.ndim == 2 else to_gray(gray, "bgr")
+    if board.kind == "chessboard":
+        pts = _chessboard(gray, board)
+        if pts is None:
+            w, h = board.inner_corners
+            return f"board not found (no {w}x{h} chessboard)"
+        return pts, board.object_points(), None
+    det = detector or _charuco_detector(board)
+    corners, ids, marker_corners, _ = det.detectBoard(gray)
+    n_markers = 0 if marker_corners is None else len(marker_corners)
+    if corners is None or ids is None or len(ids) == 0:
+        if n_markers == 0:
+            return "board not found (no ChArUco markers)"
+        return f"board not found ({n_markers} markers but no ChArUco corners)"
+    ids = np.asarray(ids, dtype=np.int32).reshape(-1)
+    need = min_corners(board)
+    if ids.size < need:
+        return f"too few corners ({ids.size} of {board.corner_count}, need {need})"
+    img = _refine_charuco(gray, np.asarray(corners, dtype=np.float64).reshape(-1, 2), board)
+    obj = board.object_points()[ids]
+    if board.cv_board.checkCharucoCornersCollinear(ids.reshape(-1, 1)):
+        return "corners are collinear (only one row of the board seen)"
+    return img, obj, ids
+
+
+# --- screening ------------------------------------------------------------------------
+def edge_blur_px(gray: NDArray[Any], image_points: NDArray[Any] | None = None) -> float:
+    """Width (px) of the 10-90 % rise of the sharpest edges, near the board's corners
+    (or anywhere in the image when no corners are given); NaN when there are no edges.
+
+    A step of contrast C blurred by a Gaussian of sigma s has a peak gradient
+    C / (s sqrt(2 pi)) and a 10-90 % rise of 2.563 s. C is measured locally (max - min in
+    a window), so unlike the variance of the Laplacian the result depends neither on the
+    contrast nor on how many pixels a square spans: one threshold suits every board.
+    """
+    g = np.asarray(gray, dtype=np.float32)
+    h, w = g.shape[:2]
+    if image_points is not None and len(image_points) >= 3:
+        mask = np.zeros((h, w), np.uint8)
+        hull = cv2.convexHull(np.asarray(image_points, dtype=np.float32).reshape(-1, 1, 2))
+        cv2.fillConvexPoly(mask, np.round(hull).astype(np.int32), 255)
+        sel = cv2.dilate(mask, np.ones((9, 9), np.uint8)) > 0
+    else:
+        sel = np.ones((h, w), bool)
+    k = np.ones((_BLUR_WINDOW, _BLUR_WINDOW), np.uint8)
+    local = cv2.dilate(g, k) - cv2.erode(g, k)  # local contrast C
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3, scale=1.0 / 8.0)
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3, scale=1.0 / 8.0)
+    mag = np.hypot(gx, gy)
+    ridge = mag >= cv2.dilate(mag, np.ones((3, 3), np.uint8))  # edge centres
+    cand = sel & ridge & (local >= _MIN_EDGE_CONTRAST) & (mag > 0.02 * local)
+    if int(cand.sum()) < 20:
+        return float("nan")
+    sigma = local[cand] / (mag[cand] * math.sqrt(2.0 * math.pi))
+    # The central difference of a perfect step already spreads over ~1 px (variance 1/3).
+    s = float(np.percentile(sigma, 25))  # the sharpest quarter: edges seen face-on
+    return 2.563 * math.sqrt(max(s * s - 1.0 / 3.0, 0.0))
+
+
+def _duplicate_of(view: BoardView, kept: list[BoardView], tol_px: float) -> str | None:
+    """The kept view whose shared corners moved less than ``tol_px`` on average."""
+    for other in kept:
+        if view.ids is None or other.ids is None:
+            if len(view.image_points) != len(other.image_points):
+                continue
+            a, b = view.image_points, other.image_points
+            d = min(
+                float(np.linalg.norm(a - b, axis=1).mean()),
+                float(np.linalg.norm(a - b[::-1], axis=1).mean()),  # found from the other end
+            )
+        else:
+            common, ia, ib = np.intersect1d(view.ids, other.ids, return_indices=True)
+            if common.size < 0.5 * max(view.ids.size, other.ids.size):
+                continue
+            d = float(np.linalg.norm(view.image_points[ia] - other.image_points[ib], axis=1).mean())
+        if d < tol_px:
+            return other.name
+    return None
+
+
+# --- calibration ----------------------------------------------------------------------
+def _fit(
+    views: list[BoardView], size: tuple[int, int], model: Model, k_coefficients: int
+) -> tuple[FloatArray, FloatArray, list[float]]:
+    """K, dist and per-view RMS (px) of one least-squares fit."""
+    obj = [np.asarray(v.object_points, np.float64).reshape(-1, 1, 3) for v in views]
+    img = [np.asarray(v.image_points, np.float64).reshape(-1, 1, 2) for v in views]
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)
+    try:
+        if model == "fisheye":
+            flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
+            _, K, D, rvecs, tvecs = cv2.fisheye.calibrate(
+                obj, img, size, np.zeros((3, 3)), np.zeros(4), flags=flags, criteria=crit
+            )
+        else:
+            flags = {2: cv2.CALIB_FIX_K3, 3: 0, 6: cv2.CALIB_RATIONAL_MODEL}[k_coefficients]
+            obj32 = [o.astype(np.float32) for o in obj]
+            img32 = [i.astype(np.float32) for i in img]
+            _, K, D, rvecs, tvecs = cv2.calibrateCamera(
+                obj32, img32, size, None, None, flags=flags, criteria=crit
+            )
+    except cv2.error as exc:
+        raise MarkerServoError(
+            f"the {model} calibration did not converge ({str(exc).strip().splitlines()[-1]}); "
+            "record more varied views (tilt the board, fill the corners of the image)"
+        ) from exc
+    K_out: FloatArray = np.asarray(K, dtype=np.float64)
+    D_out: FloatArray = np.asarray(D, dtype=np.float64).reshape(-1)
+    if model == "plumb_bob":
+        D_out = D_out[: 8 if k_coefficients == 6 else 5]
+    errs = []
+    for o, i, r, t in zip(obj, img, rvecs, tvecs, strict=True):
+        if model == "fisheye":
+            proj, _ = cv2.fisheye.projectPoints(o, r, t, K_out, D_out)
+        else:
+            proj, _ = cv2.projectPoints(o, r, t, K_out, D_out)
+        e = np.asarray(proj, dtype=np.float64).reshape(-1, 2) - i.reshape(-1, 2)
+        errs.append(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))))
+    return K_out, D_out, errs
+
+
+def _hsv_color(k: int, n: int) -> tuple[int, int, int]:
+    r, g, b = colorsys.hsv_to_rgb((k / max(n, 1)) * 0.85, 0.9, 1.0)
+    return int(b * 255), int(g * 255), int(r * 255)
+
+
+def coverage_image(
+    views: list[BoardView],
+    size: tuple[int, int],
+    background: NDArray[Any] | None = None,
+    grid: tuple[int, int] = COVERAGE_GRID,
+) -> tuple[NDArray[np.uint8], float]:
+    """Every corner drawn (one colour per view) over a grid, green cells where corners
+    were seen and red where none were; returns the image and the covered share."""
+    w, h = size
+    if background is not None and background.shape[:2] == (h, w):
+        bg = background if background.ndim == 3 else cv2.cvtColor(background, cv2.COLOR_GRAY2BGR)
+        gray = cv2.cvtColor(np.asarray(bg[:, :, :3], np.uint8), cv2.COLOR_BGR2GRAY)
+        img = cv2.cvtColor((gray * 0.35).astype(np.uint8), cv2.COLOR_GRAY2BGR)
+    else:
+        img = np.full((h, w, 3), 30, np.uint8)
+    gx, gy = grid
+    hits = np.zeros((gy, gx), bool)
+    for v in views:
+        p = v.image_points
+        cx = np.clip((p[:, 0] / w * gx).astype(int), 0, gx - 1)
+        cy = np.clip((p[:, 1] / h * gy).astype(int), 0, gy - 1)
+        hits[cy, cx] = True
+    tint = img.copy()
+    for r in range(gy):
+        for c in range(gx):
+            x0, x1 = round(c * w / gx), round((c + 1) * w / gx)
+            y0, y1 = round(r * h / gy), round((r + 1) * h / gy)
+            color = (0, 160, 0) if hits[r, c] else (0, 0, 170)
+            cv2.rectangle(tint, (x0, y0), (x1, y1), color, -1)
+    img = cv2.addWeighted(img, 0.7, tint, 0.3, 0.0)
+    for c in range(1, gx):
+        x = round(c * w / gx)
+        cv2.line(img, (x, 0), (x, h - 1), (110, 110, 110), 1)
+    for r in range(1, gy):
+        y = round(r * h / gy)
+        cv2.line(img, (0, y), (w - 1, y), (110, 110, 110), 1)
+    radius = max(2, round(min(w, h) / 240))
+    for k, v in enumerate(views):
+        color = _hsv_color(k, len(views))
+        for x, y in np.round(v.image_points * 16).astype(np.int32):
+            cv2.circle(img, (int(x), int(y)), radius * 16, color, -1, cv2.LINE_AA, shift=4)
+    frac = float(hits.mean())
+    text = f"{len(views)} views, {frac * 100:.0f}% of the {gx}x{gy} grid covered"
+    scale = max(0.4, min(w, h) / 900)
+    cv2.putText(img, text, (8, round(24 * scale / 0.6)), cv2.FONT_HERSHEY_SIMPLEX, scale,
+                (255, 255, 255), max(1, round(scale * 2)), cv2.LINE_AA)  # fmt: skip
+    return np.asarray(img, dtype=np.uint8), frac
+
+
+def calibrate(
+    images: Iterable[tuple[str, NDArray[Any]]],
+    board: BoardSpec,
+    model: Model = "plumb_bob",
+    image_size: tuple[int, int] | None = None,
+    *,
+    k_coefficients: int = 2,
+    max_blur_px: float = DEFAULT_MAX_BLUR_PX,
+    duplicate_fraction: float = DEFAULT_DUPLICATE_FRACTION,
+    outlier_factor: float = DEFAULT_OUTLIER_FACTOR,
+    min_views: int = MIN_VIEWS,
+    name: str = "camera",
+) -> CalibrationResult:
+    """Calibrate ``model`` from (name, image) pairs (BGR or gray) showing ``board``.
+
+    ``k_coefficients`` (plumb_bob, as ROS ``--k-coefficients``): 2 fits k1 k2 p1 p2
+    (k3 = 0, ROS's default), 3 adds k3, 6 the rational model (8 coefficients).
+    Rejected views are listed with their reason; fewer than ``min_views`` usable views is
+    a MarkerServoError that lists them.
+    """
+    if model not in ("plumb_bob", "fisheye"):
+        raise MarkerServoError(f"unknown camera model {model!r}; use plumb_bob or fisheye")
+    if k_coefficients not in (2, 3, 6):
+        raise MarkerServoError(f"k_coefficients must be 2, 3 or 6, got {k_coefficients}")
+    size = image_size
+    detector = _charuco_detector(board) if board.kind == "charuco" else None
+    kept: list[BoardView] = []
+    rejected: list[tuple[str, str]] = []
+    first: NDArray[Any] | None = None
+    for img_name, image in images:
+        arr = np.asarray(image)
+        if arr.ndim not in (2, 3) or arr.size == 0:
+            rejected.append((img_name, "not an image"))
+            continue
+        h, w = arr.shape[:2]
+        if size is None:
+            size = (w, h)
+        if (w, h) != size:
+            rejected.append((img_name, f"image is {w}x{h}, the others {size[0]}x{size[1]}"))
+            continue
+        gray = to_gray(arr, "gray" if arr.ndim == 2 else ("bgra" if arr.shape[2] == 4 else "bgr"))
+        found = _find(gray, board, detector)
+        if isinstance(found, str):
+            if found.startswith("board not found"):
+                blur = edge_blur_px(gray)
+                if math.isfinite(blur) and blur > max_blur_px:
+                    found = f"blurred (edges {blur:.1f} px wide) and {found}"
+            rejected.append((img_name, found))
+            continue
+        pts, obj, ids = found
+        blur = edge_blur_px(gray, pts)
+        if not blur <= max_blur_px:
+            rejected.append(
+                (img_name, f"blurred (edges {blur:.1f} px wide, limit {max_blur_px:g} px)")
+            )
+            continue
+        view = BoardView(img_name, pts, obj, ids, blur)
+        dup = _duplicate_of(view, kept, duplicate_fraction * math.hypot(*size))
+        if dup is not None:
+            rejected.append((img_name, f"duplicate of {dup} (board in nearly the same place)"))
+            continue
+        kept.append(view)
+        if first is None:
+            first = arr.copy()
+
+    def too_few(n: int) -> MarkerServoError:
+        lines = "; ".join(f"{n_}: {r}" for n_, r in rejected) or "none"
+        return MarkerServoError(
+            f"only {n} usable view(s) of the board, need at least {min_views}; "
+            f"unusable: {lines}. Record more views: tilt the board up to ~45 degrees and "
+            "move it over the whole image"
+        )
+
+    if size is None or len(kept) < min_views:
+        raise too_few(len(kept))
+    K, D, errs = _fit(kept, size, model, k_coefficients)
+    # Outlier pass: drop views far worse than the rest (mis-ordered corners, a bent board,
+    # motion blur along the board) and fit again, keeping at least min_views.
+    for _ in range(5):
+        med = float(np.median(errs))
+        limit = max(outlier_factor * med, MIN_OUTLIER_PX)
+        worst = int(np.argmax(errs))
+        if errs[worst] <= limit or len(kept) - 1 < min_views:
+            break
+        v = kept.pop(worst)
+        rejected.append(
+            (v.name, f"reprojection outlier ({errs[worst]:.2f} px, median {med:.2f} px)")
+        )
+        K, D, errs = _fit(kept, size, model, k_coefficients)
+    n_pts = np.array([len(v.image_points) for v in kept], dtype=np.float64)
+    rms = float(np.sqrt(np.sum(np.square(errs) * n_pts) / np.sum(n_pts)))
+    K[0, 1] = 0.0  # no skew: CameraModel / ROS camera_info expect none
+    camera = CameraModel(K, D, size[0], size[1], model, name)
+    coverage, frac = coverage_image(kept, size, first)
+    return CalibrationResult(
+        camera,
+        rms,
+        [(v.name, e) for v, e in zip(kept, errs, strict=True)],
+        rejected,
+        coverage,
+        frac,
+        kept,
+    )
