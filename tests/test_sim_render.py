@@ -198,3 +198,29 @@ def test_render_planar_chessboard_at_known_pose() -> None:
     if np.linalg.norm(found[0] - truth[0]) > np.linalg.norm(found[0] - truth[-1]):
         found = found[::-1]  # the detector may start from the other end
     assert rms(found, truth) < 0.15
+
+
+def test_close_marker_pose_is_refined() -> None:
+    """Corners the detector gave in closed loop (chase_moving, marker 0.18 m away): IPPE's
+    closed form alone is 2 px off on them; the LM-refined pose (pose.estimate_pose) is not,
+    so Perception no longer drops the marker at the chase's goal distance."""
+    from markerservo.markers import Detection
+    from markerservo.pose import estimate_pose
+
+    cam = pinhole()
+    corners = np.array(
+        [
+            [189.55618286132812, 94.55976867675781],
+            [480.97149658203125, 92.70674896240234],
+            [480.9481201171875, 386.28485107421875],
+            [189.55445861816406, 384.43896484375],
+        ]
+    )
+    pose = estimate_pose(Detection(0, "DICT_5X5_250", corners), cam, 0.1)
+    assert pose.reprojection_error_px < 0.5
+    # And on exact corners of a rendered close marker the pose is the true one.
+    T = se3(rot_y(-0.0767) @ FACING, [0.013, 0.0, 0.1292])
+    found = Detector().detect(render_marker(cam, T, 0, 0.1))
+    assert rms(found[0].corners, marker_corners(cam, T, 0.1)) < 0.5
+    exact = estimate_pose(Detection(0, "DICT_5X5_250", marker_corners(cam, T, 0.1)), cam, 0.1)
+    assert np.allclose(exact.T_cam_marker, T, atol=1e-6)

@@ -255,6 +255,18 @@ def estimate_pose(detection: Detection, camera: CameraModel, size: float) -> Mar
     sols.sort(key=lambda s: s[0])
     best_err, best = sols[0]
     alt_err, alt = sols[1] if len(sols) > 1 else (math.inf, None)
+    # IPPE's closed form is off by pixels for a large, close marker (perspective strong
+    # across the square); a few Levenberg-Marquardt steps on the same rays fix it.
+    rv0, tv0 = to_rvec_tvec(best)
+    # (3, 1) vectors: with (3,) ones OpenCV returns them unchanged.
+    rv1, tv1 = cv2.solvePnPRefineLM(
+        obj, xy.reshape(4, 1, 2), np.eye(3), None, rv0.reshape(3, 1), tv0.reshape(3, 1)
+    )
+    if np.all(np.isfinite(rv1)) and np.all(np.isfinite(tv1)) and float(tv1.ravel()[2]) > 0:
+        refined = from_rvec_tvec(rv1, tv1)
+        err = reprojection_error(camera, refined, size, corners)
+        if err < best_err:
+            best_err, best = err, refined
     return MarkerPose(detection, size, best, best_err, alt, alt_err)
 
 
