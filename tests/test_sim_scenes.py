@@ -179,3 +179,12 @@ def test_floor_texture(tmp_path: Path) -> None:
     img = world.render_camera("front")
     assert (img[-5:, :100, 1] > 150).all()
     assert (img[-5:, -100:, 1] < 50).all()
+
+
+def test_typo_in_a_key_is_an_error(tmp_path: Path) -> None:
+    p = write(tmp_path, edited(cameras__front__fsp=30), "typo.yaml")
+    with pytest.raises(MarkerServoError, match=r"typo.yaml: cameras.front.fsp: unknown key"):
+        load_scene(p)
+    p = write(tmp_path, edited(markers__0__upright={"x": 1, "facing": 180}), "typo2.yaml")
+    with pytest.raises(MarkerServoError, match=r"markers\[0\].upright.facing: unknown key"):
+        load_scene(p)

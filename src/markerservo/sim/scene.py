@@ -333,11 +333,19 @@ class _Ctx:
     def err(self, where: str, msg: str) -> MarkerServoError:
         return MarkerServoError(f"{self.source}: {where}: {msg}")
 
-    def mapping(self, v: Any, where: str) -> dict[str, Any]:
+    def mapping(self, v: Any, where: str, keys: str | None = None) -> dict[str, Any]:
+        """A mapping; with ``keys`` (space-separated), any other key is an error (typos)."""
         if v is None:
             return {}
         if not isinstance(v, dict):
             raise self.err(where, f"expected a mapping, got {type(v).__name__}")
+        if keys is not None:
+            allowed = keys.split()
+            bad = [str(k) for k in v if k not in allowed]
+            if bad:
+                raise self.err(
+                    f"{where}.{bad[0]}", f"unknown key; allowed here: {', '.join(allowed)}"
+                )
         return v
 
     def number(
@@ -401,7 +409,7 @@ def _pose_from(ctx: _Ctx, d: Mapping[str, Any], where: str) -> Mat:
     if len(forms) != 1:
         raise ctx.err(where, "give exactly one of pose:, upright: or flat:")
     form = forms[0]
-    p = ctx.mapping(d[form], f"{where}.{form}")
+    p = ctx.mapping(d[form], f"{where}.{form}", _FORM_KEYS[form])
     w = f"{where}.{form}"
     if form == "pose":
         xyz = ctx.vector(p.get("xyz"), 3, f"{w}.xyz")
@@ -440,11 +448,13 @@ def _path_mode(ctx: _Ctx, v: Any, where: str, default: PathMode) -> PathMode:
     return mode
 
 
-def _named(ctx: _Ctx, data: Any, key: str) -> list[tuple[str, dict[str, Any]]]:
+def _named(
+    ctx: _Ctx, data: Any, key: str, keys: str | None = None
+) -> list[tuple[str, dict[str, Any]]]:
     d = ctx.mapping(data, key)
     out = []
     for name, spec in d.items():
-        out.append((str(name), ctx.mapping(spec, f"{key}.{name}")))
+        out.append((str(name), ctx.mapping(spec, f"{key}.{name}", keys)))
     return out
 
 
@@ -463,6 +473,11 @@ def _box(ctx: _Ctx, name: str, s: dict[str, Any], where: str, color: BGR) -> Box
         collidable=bool(s.get("collidable", True)),
     )
 
+
+_FORM_KEYS = {"pose": "xyz rpy_deg", "upright": "x y z facing_deg", "flat": "x y z heading_deg"}
+_BOX_KEYS = "center size yaw_deg z color collidable"
+_ROBOT_KEYS = "type pose controlled path path_speed path_mode noise limits color"
+_CAMERA_KEYS = "robot mount position look_at roll_deg intrinsics fps latency effects"
 
 _FACES = {
     "+x": (0, 1.0), "-x": (0, -1.0), "+y": (1, 1.0), "-y": (1, -1.0), "top": (2, 1.0),
@@ -492,7 +507,7 @@ def _camera_model(ctx: _Ctx, d: Any, where: str) -> CameraModel:
         raise ctx.err(
             where, "missing intrinsics: give hfov_deg + width + height, K + dist, or file"
         )
-    s = ctx.mapping(d, where)
+    s = ctx.mapping(d, where, "width height hfov_deg K dist model file")
     if "file" in s:
         model = CameraModel.load(ctx.path(s["file"], f"{where}.file"))
         if model.width is None or model.height is None:
@@ -532,7 +547,7 @@ def _camera_model(ctx: _Ctx, d: Any, where: str) -> CameraModel:
 
 def _camera_pose(ctx: _Ctx, s: dict[str, Any], where: str, onboard: bool) -> Mat:
     if onboard:
-        m = ctx.mapping(s.get("mount"), f"{where}.mount")
+        m = ctx.mapping(s.get("mount"), f"{where}.mount", "x y z pitch_deg yaw_deg")
         w = f"{where}.mount"
         x, y, z = (ctx.number(m, k, w, 0.0) for k in ("x", "y", "z"))
         pitch = math.radians(ctx.number(m, "pitch_deg", w, 0.0))
@@ -599,7 +614,9 @@ def _marker(
     ctx: _Ctx, scene: Scene, raw: Any, where: str, obj: str | None, seen: dict[int, str]
 ) -> MarkerSpec:
     robot_names = {r.name for r in scene.robots}
-    m = ctx.mapping(raw, where)
+    m = ctx.mapping(
+        raw, where, "id size dictionary quiet_cells pose upright flat mount motion face offset"
+    )
     if "id" not in m or isinstance(m["id"], bool) or not isinstance(m["id"], int):
         raise ctx.err(f"{where}.id", f"a marker needs an integer id, got {m.get('id')!r}")
     try:
@@ -626,7 +643,7 @@ def _marker(
     else:
         src = m
         if "mount" in m:
-            mm = ctx.mapping(m["mount"], f"{where}.mount")
+            mm = ctx.mapping(m["mount"], f"{where}.mount", "robot object pose upright flat")
             mount = mm.get("robot") or mm.get("object")
             if mount not in robot_names and mount not in {o.name for o in scene.objects}:
                 raise ctx.err(f"{where}.mount", f"no robot or object named {mount!r}")
@@ -635,7 +652,7 @@ def _marker(
         T = _pose_from(ctx, src, where)
     spec = MarkerSpec(mid, size, T, dname, mount, None, quiet)
     if m.get("motion") is not None:
-        mo = ctx.mapping(m["motion"], f"{where}.motion")
+        mo = ctx.mapping(m["motion"], f"{where}.motion", "path speed mode face")
         pts = mo.get("path")
         if not isinstance(pts, list) or len(pts) < 2:
             raise ctx.err(f"{where}.motion.path", "give at least two [x, y(, z)] points")
@@ -672,7 +689,7 @@ def validate(
     scene.physics_hz = ctx.number(data, "physics_hz", "scene", 100.0, positive=True)
     scene.background_color = ctx.color(data.get("background"), "background", (90, 90, 90))
 
-    fl = ctx.mapping(data.get("floor"), "floor")
+    fl = ctx.mapping(data.get("floor"), "floor", "color texture extent")
     ext = fl.get("extent")
     floor = FloorSpec(color=ctx.color(fl.get("color"), "floor.color", (150, 160, 165)))
     if ext is not None:
@@ -689,7 +706,7 @@ def validate(
     scene.floor = floor
 
     if data.get("room") is not None:
-        r = ctx.mapping(data["room"], "room")
+        r = ctx.mapping(data["room"], "room", "size center wall_height wall_color")
         size = ctx.vector(r.get("size"), 2, "room.size")
         if min(size) <= 0:
             raise ctx.err("room.size", f"must be positive, got {size}")
@@ -706,7 +723,7 @@ def validate(
             m = 0.5
             scene.floor.extent = (cx - hx - m, cy - hy - m, cx + hx + m, cy + hy + m)
 
-    for name, s in _named(ctx, data.get("walls"), "walls"):
+    for name, s in _named(ctx, data.get("walls"), "walls", "from to height thickness color"):
         w = f"walls.{name}"
         a = ctx.vector(s.get("from"), 2, f"{w}.from")
         b = ctx.vector(s.get("to"), 2, f"{w}.to")
@@ -719,17 +736,17 @@ def validate(
             )
         )  # fmt: skip
 
-    for name, s in _named(ctx, data.get("obstacles"), "obstacles"):
+    for name, s in _named(ctx, data.get("obstacles"), "obstacles", _BOX_KEYS):
         scene.obstacles.append(_box(ctx, name, s, f"obstacles.{name}", COLORS["red"]))
 
     object_markers: list[tuple[str, list[Any], str]] = []
-    for name, s in _named(ctx, data.get("objects"), "objects"):
+    for name, s in _named(ctx, data.get("objects"), "objects", _BOX_KEYS + " markers"):
         w = f"objects.{name}"
         box = _box(ctx, name, s, w, COLORS["wood"])
         scene.objects.append(box)
         object_markers.append((name, s.get("markers") or [], w))
 
-    for name, s in _named(ctx, data.get("robots"), "robots"):
+    for name, s in _named(ctx, data.get("robots"), "robots", _ROBOT_KEYS):
         w = f"robots.{name}"
         typ = s.get("type")
         if typ not in ROBOT_MODELS:
@@ -746,7 +763,7 @@ def validate(
             rs.path = np.array([ctx.vector(p, 2, f"{w}.path[{i}]") for i, p in enumerate(pts)])
             rs.path_speed = ctx.number(s, "path_speed", w, 0.1, positive=True)
             rs.path_mode = _path_mode(ctx, s.get("path_mode"), f"{w}.path_mode", "loop")
-        noise = ctx.mapping(s.get("noise"), f"{w}.noise")
+        noise = ctx.mapping(s.get("noise"), f"{w}.noise", "slip odom_drift")
         rs.slip_noise = ctx.number(noise, "slip", f"{w}.noise", 0.0, nonneg=True)
         rs.odom_noise = ctx.number(noise, "odom_drift", f"{w}.noise", 0.0, nonneg=True)
         lim = ctx.mapping(s.get("limits"), f"{w}.limits")
@@ -776,7 +793,7 @@ def validate(
         scene.markers.append(_marker(ctx, scene, raw, where, obj, seen))
     robot_names = {r.name for r in scene.robots}
 
-    for name, s in _named(ctx, data.get("cameras"), "cameras"):
+    for name, s in _named(ctx, data.get("cameras"), "cameras", _CAMERA_KEYS):
         w = f"cameras.{name}"
         robot = s.get("robot")
         if robot is not None and robot not in robot_names:
