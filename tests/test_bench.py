@@ -27,7 +27,7 @@ def main(argv: list[str]) -> int:
         return int(exc.code or 0)
 
 
-IMPLEMENTED = [s for s in SUITES if s in ("detect", "pose", "intrinsics", "peers")]
+IMPLEMENTED = list(SUITES)
 
 
 @pytest.fixture(scope="module")
@@ -102,3 +102,46 @@ def test_running_one_suite_keeps_the_others(results: tuple[dict[str, Any], Path]
 def test_unknown_suite_is_a_user_error() -> None:
     with pytest.raises(MarkerServoError, match="unknown bench suite"):
         get_suites(["nope"])
+
+
+def test_noise_grows_with_distance_and_the_tracker_reduces_it(
+    results: tuple[dict[str, Any], Path],
+) -> None:
+    d = results[0]["noise"]
+    for s in d["summary"]:
+        rows = [r for r in d["rows"] if (r["width"], r["marker_size_m"]) ==
+                (s["width"], s["marker_size_m"])]  # fmt: skip
+        assert rows[-1]["std_raw_m"] > rows[0]["std_raw_m"]  # farther: noisier
+        assert s["c_raw"] > 0
+    assert d["median_tracked_over_raw_std"] < 1.0
+
+
+def test_lighting_settings_degrade_detection_or_jitter(
+    results: tuple[dict[str, Any], Path],
+) -> None:
+    d = results[0]["lighting"]
+    by = {(r["kind"], r["level"]): r for r in d["rows"]}
+    nominal = by[("brightness", 0.0)]
+    assert nominal["detection_rate"] == 1.0 and nominal["false_negatives"] == 0
+    assert by[("noise_sigma", 30.0)]["corner_jitter_px"] > 3 * nominal["corner_jitter_px"]
+    assert by[("contrast", 0.1)]["corner_jitter_px"] > 3 * nominal["corner_jitter_px"]
+    assert by[("blur_px", 12.0)]["detection_rate"] < nominal["detection_rate"]
+    assert d["total_false_positives"] == 0
+
+
+def test_lateral_reports_every_controller(results: tuple[dict[str, Any], Path]) -> None:
+    rows = results[0]["lateral"]["rows"]
+    assert {r["controller"] for r in rows} == {"p-law", "pbvs", "ibvs"}
+    assert {r["tracker"] for r in rows} == {False, True}
+    p = [r for r in rows if r["controller"] == "p-law" and not r["tracker"]]
+    assert p and all(r["time_in_view"] > 0.8 for r in p)  # 0.2 m/s at 0.5 m: kept in view
+    for r in rows:
+        assert 0.0 <= r["time_in_view"] <= 1.0 and r["overshoot_deg"] >= 0
+
+
+def test_control_behaviours_reach_their_goal(results: tuple[dict[str, Any], Path]) -> None:
+    s = results[0]["control"]["summary"]
+    assert s["chase_tracked"]["success_rate"] == 1.0
+    assert s["search-and-stop_tracked"]["success_rate"] == 1.0
+    assert s["chase_tracked"]["median_time_to_goal_s"] > 0
+    assert "pick-and-follow_tracked" in s
