@@ -245,3 +245,15 @@ def test_coverage_image_marks_seen_cells() -> None:
                 cov[r * 80 + 5 : r * 80 + 75, c * 80 + 5 : c * 80 + 75], axis=(0, 1)
             )
             assert (g > red) if cells[r, c] else (red > g), (r, c)
+
+
+def test_large_images_are_searched_downscaled_and_refined_at_full_size() -> None:
+    """A 4000x3000 photo: found (full-size detectors miss squares of ~100s of px) and the
+    corners agree with those of the 640x480 original, scaled."""
+    small = cv2.cvtColor(rendered_views("plumb_bob", "chessboard")[1][1], cv2.COLOR_BGR2GRAY)
+    ref = find_corners(small, CHESSBOARD)
+    big = cv2.resize(small, (4000, 3000), interpolation=cv2.INTER_CUBIC)
+    found = find_corners(big, CHESSBOARD)
+    assert not isinstance(ref, str) and not isinstance(found, str)
+    s = 4000 / 640
+    assert np.abs(found[0] - ((ref[0] + 0.5) * s - 0.5)).max() < 0.15 * s

@@ -39,6 +39,7 @@ DEFAULT_DUPLICATE_FRACTION = 0.01  # mean corner shift, as a fraction of the ima
 DEFAULT_OUTLIER_FACTOR = 3.0  # view RMS above this many times the median view RMS
 MIN_OUTLIER_PX = 0.25  # ...and above this, so that a spread of good sub-pixel views never counts
 COVERAGE_GRID = (8, 6)
+DETECT_MAX_SIDE = 1600  # px: larger images are searched downscaled (see _chessboard)
 _BLUR_WINDOW = 21  # local contrast window (px): spans edges blurred up to sigma ~4 px
 _MIN_EDGE_CONTRAST = 40.0  # grey levels
 
@@ -88,7 +89,7 @@ def _refine(gray: NDArray[np.uint8], pts: NDArray[Any], cols: int) -> FloatArray
     if grid.shape[0] > 1:
         steps.append(np.linalg.norm(np.diff(grid, axis=0), axis=2).ravel())
     spacing = float(np.min(np.concatenate(steps)))
-    win = int(np.clip(round(0.3 * spacing), 2, 15))
+    win = int(np.clip(round(0.3 * spacing), 2, 25))
     out = cv2.cornerSubPix(gray, p.reshape(-1, 1, 2).copy(), (win, win), (-1, -1), _SUBPIX)
     return np.asarray(out, dtype=np.float64).reshape(-1, 2)
 
@@ -119,14 +120,30 @@ def _refine_charuco(gray: NDArray[np.uint8], pts: FloatArray, board: BoardSpec) 
 def _chessboard(gray: NDArray[np.uint8], board: BoardSpec) -> FloatArray | None:
     """Classic detector + cornerSubPix (as ROS camera_calibration): on rendered boards its
     corners were 0.05 px from the truth against 0.2 px for findChessboardCornersSB, which
-    is the fallback because it finds boards the classic one misses (blur, noise, glare)."""
+    is the fallback because it finds boards the classic one misses (blur, noise, glare).
+
+    Large images are searched at most DETECT_MAX_SIDE px wide (as ROS does: the detectors
+    take seconds on a 12 MP photo and miss boards whose squares are hundreds of pixels)
+    and the corners refined at full resolution.
+    """
     pattern = board.inner_corners
-    ok, corners = cv2.findChessboardCorners(gray, pattern, flags=_CLASSIC_FLAGS)
+    h, w = gray.shape[:2]
+    scale = min(1.0, DETECT_MAX_SIDE / max(h, w))
+    small = gray
+    if scale < 1.0:
+        size = (max(1, round(w * scale)), max(1, round(h * scale)))
+        small = np.asarray(cv2.resize(gray, size, interpolation=cv2.INTER_AREA), np.uint8)
+    ok, corners = cv2.findChessboardCorners(small, pattern, flags=_CLASSIC_FLAGS)
     if not ok or corners is None:
-        ok, corners = cv2.findChessboardCornersSB(gray, pattern, flags=_SB_FLAGS)
+        ok, corners = cv2.findChessboardCornersSB(small, pattern, flags=_SB_FLAGS)
         if not ok or corners is None:
             return None
-    return _refine(gray, corners, pattern[0])
+    pts = np.asarray(corners, dtype=np.float64).reshape(-1, 2)
+    if scale < 1.0:
+        # pixel centres: u_full + 0.5 = (u_small + 0.5) * (w / w_small)
+        pts = (pts + 0.5) * np.array([w / small.shape[1], h / small.shape[0]]) - 0.5
+        pts = _refine(gray, pts, pattern[0])  # the coarse corners are up to 1/scale px off
+    return _refine(gray, pts, pattern[0])
 
 
 def _charuco_detector(board: BoardSpec) -> cv2.aruco.CharucoDetector:
