@@ -171,6 +171,10 @@ class SceneGeometry:
     background_color: BGR = (40, 40, 40)
     background: Sequence[Polygon | Solid | Decal] = ()
     items: Sequence[Solid | Decal] = ()
+    # Optional world box (x0, y0, z0, x1, y1, z1) holding everything: a wide lens looking
+    # at it from outside only needs rays up to the box's angular size (a smaller, faster
+    # intermediate image); None: rays up to MAX_RAY_ANGLE.
+    bounds: tuple[float, float, float, float, float, float] | None = None
 
 
 def box_solid(
@@ -285,8 +289,28 @@ def _frustum(K: Mat, width: int, height: int, margin: float = 2.0) -> tuple[Mat,
     return planes, offsets
 
 
-def _view(camera: CameraModel) -> _View:
-    key = _lens_key(camera)
+def _needed_angle(T_world_cam: Mat, bounds: tuple[float, ...] | None) -> float:
+    """Largest ray angle from the optical axis that can see anything in ``bounds``, rounded
+    up to 4 degrees (so that a moving camera reuses a few cached views)."""
+    if bounds is None:
+        return MAX_RAY_ANGLE
+    x0, y0, z0, x1, y1, z1 = bounds
+    corners = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)])
+    T = _inv(T_world_cam)
+    pc = corners @ T[:3, :3].T + T[:3, 3]
+    if (pc[:, 2] <= 1e-6).any():
+        return MAX_RAY_ANGLE
+    # The rays within an angle of the axis form a convex cone: if it holds the box's
+    # corners it holds the box.
+    ang = float(np.max(np.arctan2(np.hypot(pc[:, 0], pc[:, 1]), pc[:, 2])))
+    step = math.radians(4.0)
+    return min(MAX_RAY_ANGLE, math.ceil((ang + math.radians(1.0)) / step) * step)
+
+
+def _view(camera: CameraModel, max_angle: float = MAX_RAY_ANGLE) -> _View:
+    if not _has_distortion(camera):
+        max_angle = MAX_RAY_ANGLE  # a pinhole view is the image itself
+    key = (*_lens_key(camera), round(max_angle, 6))
     view = _VIEWS.get(key)
     if view is not None:
         return view
@@ -299,7 +323,7 @@ def _view(camera: CameraModel) -> _View:
         planes, offsets = _frustum(camera.K, w, h)
         view = _View(camera.K.copy(), w, h, planes, offsets, None, None)
     else:
-        view = _distorted_view(camera, w, h)
+        view = _distorted_view(camera, w, h, max_angle)
     if len(_VIEWS) >= _MAX_VIEWS:
         del _VIEWS[next(iter(_VIEWS))]
     _VIEWS[key] = view
@@ -346,7 +370,7 @@ def _gauss_newton(camera: CameraModel, xy: Mat, pix: Mat, iterations: int) -> tu
 _GRID = 8  # solve the inverse lens map on a coarse grid first (a good start for Newton)
 
 
-def _distorted_view(camera: CameraModel, w: int, h: int) -> _View:
+def _distorted_view(camera: CameraModel, w: int, h: int, max_angle: float = MAX_RAY_ANGLE) -> _View:
     gw, gh = (w - 1) // _GRID + 3, (h - 1) // _GRID + 3
     gu, gv = np.meshgrid(np.arange(gw) * float(_GRID), np.arange(gh) * float(_GRID))
     gpix = np.column_stack([gu.ravel(), gv.ravel()])
@@ -367,7 +391,7 @@ def _distorted_view(camera: CameraModel, w: int, h: int) -> _View:
 
     pix = np.column_stack([uu.ravel(), vv.ravel()])
     xy, resid = _gauss_newton(camera, np.column_stack([up(gxy[:, 0]), up(gxy[:, 1])]), pix, 2)
-    lim = math.tan(MAX_RAY_ANGLE)
+    lim = math.tan(min(max_angle, MAX_RAY_ANGLE))
     ok = np.isfinite(xy).all(axis=1) & (np.hypot(xy[:, 0], xy[:, 1]) < lim) & (resid < 0.005)
     if not np.any(ok):
         raise MarkerServoError("camera model maps no pixel to a ray in front of the camera")
@@ -546,7 +570,7 @@ def _blank(w: int, h: int, color: BGR) -> Image:
 
 def render_clean(camera: CameraModel, T_world_cam: Mat, geometry: SceneGeometry) -> Image:
     """The noise-free image the camera sees (BGR uint8, distortion applied)."""
-    view = _view(camera)
+    view = _view(camera, _needed_angle(T_world_cam, geometry.bounds))
     T_cam_world = _inv(T_world_cam)
     img = _blank(view.width, view.height, geometry.background_color)
     for layer in geometry.background:

@@ -640,7 +640,27 @@ class World:
                 bg.append(d)  # lying on the floor: under everything standing on it
             else:
                 items.append(d)
-        return SceneGeometry(self.scene.background_color, bg, items)
+        return SceneGeometry(self.scene.background_color, bg, items, self._bounds(poses, t))
+
+    def _bounds(
+        self, poses: Mapping[str, tuple[float, float, float]], t: float
+    ) -> tuple[float, float, float, float, float, float]:
+        """A box holding the whole world: the floor, walls, bodies and markers."""
+        x0, y0, x1, y1 = self.scene.floor.extent
+        z1 = 0.6
+        for w in self.scene.walls:
+            z1 = max(z1, w.height)
+        for b in [*self.scene.obstacles, *self.scene.objects]:
+            z1 = max(z1, b.z0 + b.size[2] + 0.3)
+        pts = [p[:2] for p in poses.values()]
+        for m in self._markers.values():
+            T = self._marker_T(m, t, poses)
+            pts.append((float(T[0, 3]), float(T[1, 3])))
+            z1 = max(z1, float(T[2, 3]) + m.size)
+        for px, py in pts:  # anything off the floor (0.4 m margin for bodies)
+            x0, x1 = min(x0, px - 0.4), max(x1, px + 0.4)
+            y0, y1 = min(y0, py - 0.4), max(y1, py + 0.4)
+        return (x0, y0, -0.01, x1, y1, z1)
 
     def _occluders(self, t: float, poses: Mapping[str, tuple[float, float, float]]) -> list[_Obb]:
         obbs = list(self._static_obbs)
