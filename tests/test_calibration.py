@@ -156,6 +156,8 @@ def test_rejects_blurred_duplicate_and_empty_views() -> None:
         ("again.png", views[5][1].copy()),
         ("wall.png", empty),
         ("small.png", other_size),
+        ("float.exr", views[6][1].astype(np.float32)),
+        ("deep.png", views[7][1].astype(np.uint16) * 257),  # 16-bit: used like 8-bit
     ]
     result = calibrate([*views[:8], *extra, *views[8:]], CHESSBOARD, "plumb_bob")
     reasons = dict(result.rejected)
@@ -163,6 +165,8 @@ def test_rejects_blurred_duplicate_and_empty_views() -> None:
     assert reasons["again.png"] == "duplicate of view05.png (board in nearly the same place)"
     assert reasons["wall.png"] == "board not found (no 8x6 chessboard)"
     assert "320x240" in reasons["small.png"]
+    assert "dtype" in reasons["float.exr"]
+    assert reasons["deep.png"] == "duplicate of view07.png (board in nearly the same place)"
     used = [n for n, _ in result.per_image]
     assert "blurred.png" not in used and "view05.png" in used
     # ChArUco: the blurred view loses its markers; the reason says it is blurred.

@@ -1,7 +1,8 @@
 """Camera calibration from views of a chessboard or ChArUco board (seed 002: "we calibrated
 the camera using a checkerboard", ROS ``cameracalibrator.py --size 8x6 --square 0.08``).
 
-For every view the board's inner corners are found (``cv2.findChessboardCornersSB``, or
+For every view the board's inner corners are found (``cv2.findChessboardCorners`` +
+``cornerSubPix``, ``findChessboardCornersSB`` as the fallback, or
 ``cv2.aruco.CharucoDetector``) and the view is screened: too few corners, blurred, or a
 near-duplicate of a view already kept. The intrinsics then minimise the reprojection
 error of seed 000 eq. (1), lambda [u v 1]^T = K [R|t] [X Y Z 1]^T with the lens model's
@@ -171,7 +172,7 @@ def find_corners(gray: NDArray[Any], board: BoardSpec) -> tuple[FloatArray, Floa
 def _find(
     gray: NDArray[Any], board: BoardSpec, detector: cv2.aruco.CharucoDetector | None
 ) -> tuple[FloatArray, FloatArray, NDArray[np.int32] | None] | str:
-    gray = to_gray(gray, "gray") if gray.ndim == 2 else to_gray(gray, "bgr")
+    gray = to_gray(gray, "bgr")  # 8-bit; HxW stays as it is, BGR(A) is converted
     if board.kind == "chessboard":
         pts = _chessboard(gray, board)
         if pts is None:
@@ -307,8 +308,7 @@ def coverage_image(
     were seen and red where none were; returns the image and the covered share."""
     w, h = size
     if background is not None and background.shape[:2] == (h, w):
-        bg = background if background.ndim == 3 else cv2.cvtColor(background, cv2.COLOR_GRAY2BGR)
-        gray = cv2.cvtColor(np.asarray(bg[:, :, :3], np.uint8), cv2.COLOR_BGR2GRAY)
+        gray = to_gray(np.asarray(background), "bgr")
         img = cv2.cvtColor((gray * 0.35).astype(np.uint8), cv2.COLOR_GRAY2BGR)
     else:
         img = np.full((h, w, 3), 30, np.uint8)
@@ -386,7 +386,11 @@ def calibrate(
         if (w, h) != size:
             rejected.append((img_name, f"image is {w}x{h}, the others {size[0]}x{size[1]}"))
             continue
-        gray = to_gray(arr, "gray" if arr.ndim == 2 else ("bgra" if arr.shape[2] == 4 else "bgr"))
+        try:
+            gray = to_gray(arr, "bgr")
+        except MarkerServoError as exc:
+            rejected.append((img_name, str(exc)))
+            continue
         found = _find(gray, board, detector)
         if isinstance(found, str):
             if found.startswith("board not found"):
@@ -409,7 +413,7 @@ def calibrate(
             continue
         kept.append(view)
         if first is None:
-            first = arr.copy()
+            first = gray.copy()
 
     def too_few(n: int) -> MarkerServoError:
         lines = "; ".join(f"{n_}: {r}" for n_, r in rejected) or "none"
