@@ -14,12 +14,18 @@ from markerservo.messages import MarkerObservation, Observation, Odometry
 from markerservo.pose import DEFAULT_T_BASE_CAM, angle_between, inv, rot_x, rot_y, rot_z, se3
 from markerservo.tracking import MarkerTracker, TrackerParams
 
-CAM = CameraModel.from_fov(640, 480, math.radians(62.2))
+CAM = CameraModel.from_fov(640, 480, 62.2)
 R_FACE = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])  # marker facing the camera
 DT = 1.0 / 30.0
 
 
-def marker(T_cam_marker: np.ndarray, t: float, mid: int = 7, alt: np.ndarray | None = None):
+def marker(
+    T_cam_marker: np.ndarray,
+    t: float,
+    mid: int = 7,
+    alt: np.ndarray | None = None,
+    ambiguity: float = 0.0,
+) -> MarkerObservation:
     size = 0.1
     h = size / 2
     obj = np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
@@ -34,6 +40,7 @@ def marker(T_cam_marker: np.ndarray, t: float, mid: int = 7, alt: np.ndarray | N
         size=size,
         reprojection_error_px=0.3,
         stamp=t,
+        ambiguity=ambiguity,
         T_cam_marker_alternative=alt,
     )
 
@@ -73,19 +80,43 @@ def test_single_frame_id_glitch_is_suppressed_and_real_marker_confirmed() -> Non
     assert trk.glitches_suppressed == 1
 
 
-def test_pose_flip_replaced_by_the_alternative_consistent_with_the_track() -> None:
-    true = se3(R_FACE @ rot_y(math.radians(20)), [0.0, 0.0, 2.0])
-    flipped = se3(R_FACE @ rot_y(math.radians(-20)), [0.0, 0.0, 2.0])
+TRUE = se3(R_FACE @ rot_y(math.radians(20)), [0.0, 0.0, 2.0])
+FLIPPED = se3(R_FACE @ rot_y(math.radians(-20)), [0.0, 0.0, 2.0])
+
+
+def test_one_frame_pose_flip_is_outvoted_by_the_track() -> None:
     trk = MarkerTracker()
     for k in range(5):
-        trk.update(frame(k * DT, marker(true, k * DT, alt=flipped)))
-    # IPPE now ranks the flipped solution first; the tracker must keep the true one
-    o = trk.update(frame(5 * DT, marker(flipped, 5 * DT, alt=true)))
-    err = angle_between(o.markers[0].T_cam_marker[:3, :3], true[:3, :3])
+        trk.update(frame(k * DT, marker(TRUE, k * DT, alt=FLIPPED, ambiguity=0.9)))
+    # IPPE now ranks the flipped solution first (a little better); the track keeps the true
+    o = trk.update(frame(5 * DT, marker(FLIPPED, 5 * DT, alt=TRUE, ambiguity=0.9)))
+    err = angle_between(o.markers[0].T_cam_marker[:3, :3], TRUE[:3, :3])
     assert err < math.radians(3), math.degrees(err)
     assert trk.flips_rejected == 1
     # without tracking the same frame would be 40° off
-    assert angle_between(flipped[:3, :3], true[:3, :3]) > math.radians(35)
+    assert angle_between(FLIPPED[:3, :3], TRUE[:3, :3]) > math.radians(35)
+
+
+def test_track_started_on_the_wrong_branch_is_corrected() -> None:
+    trk = MarkerTracker()
+    errs = []
+    for k in range(8):
+        best, alt = (FLIPPED, TRUE) if k == 0 else (TRUE, FLIPPED)
+        o = trk.update(frame(k * DT, marker(best, k * DT, alt=alt, ambiguity=0.9)))
+        if o.markers:
+            errs.append(math.degrees(angle_between(o.markers[0].T_cam_marker[:3, :3],
+                                                   TRUE[:3, :3])))  # fmt: skip
+    assert errs[-1] < 3 and errs[-3] < 3, errs
+
+
+def test_flip_without_alternative_score_uses_the_alternative_nearest_the_track() -> None:
+    """Old-style observation (no ambiguity ratio): the alternative near the track wins."""
+    trk = MarkerTracker()
+    for k in range(5):
+        trk.update(frame(k * DT, marker(TRUE, k * DT)))
+    o = trk.update(frame(5 * DT, marker(FLIPPED, 5 * DT, alt=TRUE)))
+    assert angle_between(o.markers[0].T_cam_marker[:3, :3], TRUE[:3, :3]) < math.radians(3)
+    assert trk.flips_rejected == 1  # by the alternative, not by waiting
 
 
 def test_a_persistent_turn_without_alternative_is_accepted_after_patience() -> None:

@@ -14,11 +14,12 @@ of the same type, so it slots in front of any behaviour:
   matrix lines, and the measurement model (covariance rotated per frame) is ours anyway.
 * **ID glitches.** A new id is reported only once seen in ``confirm_hits`` of the last
   ``confirm_window`` frames (one-frame false decodes never reach the behaviour).
-* **Pose flips** (the IPPE planar ambiguity). When the measured orientation is more than
-  ``flip_angle`` away from the track and IPPE's other solution
-  (``MarkerObservation.T_cam_marker_alternative``) is closer, that one is used. A jump with
-  no better alternative is ignored for ``flip_patience`` frames, then accepted (the marker
-  really turned).
+* **Pose flips** (the IPPE planar ambiguity). With IPPE's other solution
+  (``MarkerObservation.T_cam_marker_alternative``) the track keeps the branch whose
+  reprojection errors over the recent frames are lower (a fading sum), so a one-frame
+  flip is outvoted and a track started on the wrong branch is corrected. A jump of more
+  than ``flip_angle`` with no alternative is ignored for ``flip_patience`` frames, then
+  accepted (the marker really turned).
 * **Dropouts.** A confirmed track not seen in a frame is predicted (constant velocity,
   in the odometry frame, so the robot's own motion is compensated) for ``max_coast_s``,
   with corners reprojected from the predicted pose and a confidence that decays as
@@ -58,6 +59,8 @@ class TrackerParams:
     confirm_window: int = 3
     flip_angle: float = math.radians(30.0)
     flip_patience: int = 3
+    branch_memory: float = 0.85  # fading factor of the IPPE branch evidence (per frame)
+    branch_min_angle: float = math.radians(5.0)  # branches closer than this: no ambiguity
     max_coast_s: float = 0.5
     coast_tau_s: float = 0.25
     reproj_scale_px: float = 2.0
@@ -93,6 +96,7 @@ class _Track:
     confirmed: bool = False
     flip_count: int = 0
     conf: float = 1.0  # confidence last reported
+    branch_score: float = 0.0  # > 0: IPPE's other branch fits the recent frames better
 
 
 def _odom_T_base(odom: Odometry | None) -> Mat:
@@ -192,6 +196,9 @@ class MarkerTracker:
                     np.concatenate([T_om[:3, 3], np.zeros(3)]), P0, T_om[:3, :3], t, t, m,
                     deque(maxlen=p.confirm_window),
                 )  # fmt: skip
+                if m.ambiguity > 0:  # the first frame's evidence for its best branch
+                    e = max(m.reprojection_error_px, 1e-6)
+                    tr.branch_score = e**2 - (e / m.ambiguity) ** 2
                 self._tracks[key] = tr
                 R_used = T_om[:3, :3]
                 T_used_cam = np.asarray(m.T_cam_marker)
@@ -236,20 +243,48 @@ class MarkerTracker:
         return replace(obs, markers=tuple(out))
 
     def _orientation(self, tr: _Track, m: MarkerObservation, T_oc: Mat) -> tuple[Mat, Mat]:
-        """The measured orientation to fold in (odom frame) and its T_cam_marker."""
+        """The measured orientation to fold in (odom frame) and its T_cam_marker.
+
+        With IPPE's alternative: keep the branch that explains the recent frames best.
+        Each frame adds e_track² − e_other² (reprojection errors of the solution nearest
+        the track and of the other one) to a fading score; the track changes branch only
+        when the score turns positive, so a one-frame flip is outvoted by the frames
+        before it, while a track that started on the wrong branch is corrected after a
+        few frames. Without an alternative: a jump is ignored for ``flip_patience``
+        frames, then accepted.
+        """
         p = self.params
         T_cm = np.asarray(m.T_cam_marker, dtype=np.float64)
         R_meas = (T_oc @ T_cm)[:3, :3]
+        alt = m.T_cam_marker_alternative
+        if alt is not None and np.all(np.isfinite(alt)) and m.ambiguity > 0:
+            T_alt = np.asarray(alt, dtype=np.float64)
+            R_alt = (T_oc @ T_alt)[:3, :3]
+            if angle_between(R_meas, R_alt) > p.branch_min_angle:
+                e_best = max(m.reprojection_error_px, 1e-6)
+                e_alt = e_best / m.ambiguity
+                best_is_track = angle_between(tr.R, R_meas) <= angle_between(tr.R, R_alt)
+                e_same, e_other = (e_best, e_alt) if best_is_track else (e_alt, e_best)
+                tr.branch_score = p.branch_memory * tr.branch_score + e_same**2 - e_other**2
+                if tr.branch_score > 0:  # the other branch explains recent frames better
+                    best_is_track = not best_is_track
+                    tr.branch_score = -(e_other**2 - e_same**2)
+                    tr.R = R_meas if best_is_track else R_alt  # jump: no SLERP across branches
+                tr.flip_count = 0
+                if best_is_track:
+                    return R_meas, T_cm
+                self.flips_rejected += 1
+                return R_alt, T_alt
         if angle_between(tr.R, R_meas) <= p.flip_angle:
             tr.flip_count = 0
             return R_meas, T_cm
-        alt = m.T_cam_marker_alternative
-        if alt is not None and np.all(np.isfinite(alt)):
-            R_alt = (T_oc @ np.asarray(alt))[:3, :3]
+        if alt is not None and np.all(np.isfinite(alt)):  # no error ratio: nearest the track
+            T_alt = np.asarray(alt, dtype=np.float64)
+            R_alt = (T_oc @ T_alt)[:3, :3]
             if angle_between(tr.R, R_alt) < angle_between(tr.R, R_meas):
                 tr.flip_count = 0
                 self.flips_rejected += 1
-                return R_alt, np.asarray(alt, dtype=np.float64)
+                return R_alt, T_alt
         tr.flip_count += 1
         if tr.flip_count > p.flip_patience:  # persistent: the marker really turned
             tr.flip_count = 0

@@ -3,10 +3,13 @@ IPPE-square (ours, ``markerservo.pose.estimate_pose``), OpenCV's iterative PnP o
 corners, and AprilTag 3's own pose (pupil-apriltags, its own detection), on rendered
 tag36h11 markers (0.1 m) with sensor noise (σ = 3 grey levels).
 
-Flips: a frame whose orientation is > 30° off is a planar-ambiguity flip (IPPE picked the
-mirror solution). Each (distance, angle) cell is a static sequence of noisy frames fed to
-``MarkerTracker`` too, whose flip rejection (the IPPE alternative consistent with the track)
-is "our disambiguation"; its flip rate is reported beside the single-frame one.
+Flips (the planar ambiguity): IPPE returns two solutions per frame; of these the one
+farther from the truth is the mirror branch. An estimate (any method's) is a flip when it
+is nearer the mirror than the truth, counted only where the two branches differ by > 10°.
+Each (distance, angle) cell is a sequence of noisy frames (the pose jittered by ~1° and
+~1 % per frame, as a hand-held or vibrating view) also fed to ``MarkerTracker``, whose
+branch choice from the reprojection errors of the recent frames is "our disambiguation";
+its flip rate is reported beside the single-frame one.
 """
 
 from __future__ import annotations
@@ -36,7 +39,8 @@ from markerservo.tracking import MarkerTracker, TrackerParams
 
 DICT = "DICT_APRILTAG_36h11"
 SIZE = 0.1
-FLIP_DEG = 30.0
+FLIP_DEG = 30.0  # without a mirror reference: this far off is a flip
+BRANCH_DEG = 10.0
 # pupil-apriltags' tag frame vs OpenCV's marker frame (x right, y up, z out of the face):
 # a half turn about y, found on rendered tags (residual 0.2°).
 AT3_TO_OPENCV = np.diag([-1.0, 1.0, -1.0])
@@ -63,20 +67,26 @@ def run(quick: bool, out: Path) -> SuiteOutput:
     for di, d in enumerate(dists):
         for ai, a in enumerate(angles):
             rng = np.random.default_rng(1000 * di + ai)
-            # slightly off-centre, tilted a little out of the pure yaw so the cell is generic
-            T = facing_pose(0.05 * d, -0.03 * d, d, yaw=math.radians(a), pitch=math.radians(5))
             err: dict[str, dict[str, list[float]]] = {
-                k: {"pos": [], "rot": []} for k in (*methods, "ippe_tracked")
+                k: {"pos": [], "rot": [], "flip": []} for k in (*methods, "ippe_tracked")
             }
             detected = {k: 0 for k in methods}
             trk = MarkerTracker(TrackerParams(smooth=False))
             for k in range(n):
+                # slightly off-centre, tilted a little out of the pure yaw; jittered per frame
+                T = facing_pose(
+                    d * (0.05 + 0.01 * rng.normal()), d * (-0.03 + 0.01 * rng.normal()),
+                    d * (1 + 0.01 * rng.normal()), yaw=math.radians(a + rng.normal()),
+                    pitch=math.radians(5 + rng.normal()),
+                )  # fmt: skip
                 img = render(cam, T, 5, SIZE, DICT, fx, rng)
                 dets = det.detect(img)
                 t = k / 30.0
+                mirror = None
                 if dets:
                     p = estimate_pose(dets[0], cam, SIZE)
-                    _add(err["ippe"], p.T_cam_marker, T)
+                    mirror = _mirror(p.T_cam_marker, p.alternative, T)
+                    _add(err["ippe"], p.T_cam_marker, T, mirror)
                     detected["ippe"] += 1
                     detected["iterative"] += 1
                     ok, rv, tv = cv2.solvePnP(
@@ -84,11 +94,11 @@ def run(quick: bool, out: Path) -> SuiteOutput:
                         flags=cv2.SOLVEPNP_ITERATIVE,
                     )  # fmt: skip
                     if ok:
-                        _add(err["iterative"], from_rvec_tvec(rv, tv), T)
+                        _add(err["iterative"], from_rvec_tvec(rv, tv), T, mirror)
                     m = to_observation(p, cam, np.eye(4), t)
                     o = trk.update(Observation(t, (m,), None, cam, np.eye(4)))
                     if o.markers:
-                        _add(err["ippe_tracked"], o.markers[0].T_cam_marker, T)
+                        _add(err["ippe_tracked"], o.markers[0].T_cam_marker, T, mirror)
                 else:
                     trk.update(Observation(t, (), None, cam, np.eye(4)))
                 if at3 is not None:
@@ -99,17 +109,18 @@ def run(quick: bool, out: Path) -> SuiteOutput:
                         Ta = np.eye(4)
                         Ta[:3, :3] = np.asarray(r[0].pose_R) @ AT3_TO_OPENCV
                         Ta[:3, 3] = np.asarray(r[0].pose_t).ravel()
-                        _add(err["apriltag3"], Ta, T)
+                        _add(err["apriltag3"], Ta, T, mirror)
             cell: dict[str, Any] = {"distance_m": d, "angle_deg": a, "frames": n}
             for meth, e in err.items():
                 rot = np.degrees(e["rot"]) if e["rot"] else np.array([])
+                flips = np.asarray(e["flip"], dtype=bool)
                 cell[meth] = {
                     "detection_rate": detected.get(meth, detected["ippe"]) / n,
                     "median_position_error_m": nanmedian(e["pos"]),
                     "median_orientation_error_deg": nanmedian(
-                        [float(x) for x in rot if x < FLIP_DEG]
+                        [float(x) for x, f in zip(rot, flips, strict=True) if not f]
                     ),
-                    "flip_rate": float(np.mean(rot > FLIP_DEG)) if rot.size else math.nan,
+                    "flip_rate": float(np.mean(flips)) if flips.size else math.nan,
                 }
             cells.append(cell)
     data: dict[str, Any] = {"cells": cells, "marker_size_m": SIZE, "noise_sigma": 3.0}
@@ -118,9 +129,24 @@ def run(quick: bool, out: Path) -> SuiteOutput:
     return SuiteOutput(data, tables, [_plot(cells, dists, angles, out)], notes)
 
 
-def _add(e: dict[str, list[float]], T_est: np.ndarray, T_true: np.ndarray) -> None:
+def _mirror(best: np.ndarray, alt: np.ndarray | None, T_true: np.ndarray) -> np.ndarray | None:
+    """IPPE's branch farther from the truth, when the two branches really differ."""
+    if alt is None or orientation_error(best, alt) < math.radians(BRANCH_DEG):
+        return None
+    return alt if orientation_error(alt, T_true) > orientation_error(best, T_true) else best
+
+
+def _add(
+    e: dict[str, list[float]], T_est: np.ndarray, T_true: np.ndarray, mirror: np.ndarray | None
+) -> None:
+    rot = orientation_error(T_est, T_true)
     e["pos"].append(position_error(T_est, T_true))
-    e["rot"].append(orientation_error(T_est, T_true))
+    e["rot"].append(rot)
+    if mirror is None:  # no material ambiguity this frame (or no IPPE reference)
+        flip = rot > math.radians(FLIP_DEG) and rot > 2 * math.radians(BRANCH_DEG)
+    else:
+        flip = orientation_error(T_est, mirror) < rot
+    e["flip"].append(float(flip))
 
 
 def _summary(cells: list[dict[str, Any]]) -> dict[str, Any]:
@@ -184,6 +210,6 @@ def _plot(cells: list[dict[str, Any]], dists: list[float], angles: list[float], 
         ax.plot(dists, np.nanmean(f, axis=0), marker="o", ms=3, label=name)
     ax.set_xlabel("distance (m)")
     ax.set_ylabel("flip rate (mean over angles)")
-    ax.set_title(f"pose flips (> {FLIP_DEG:g}° off)")
+    ax.set_title("pose flips (nearer IPPE's mirror branch than the truth)")
     ax.legend(fontsize=7)
     return save_figure(fig, out, "pose.png")

@@ -3,6 +3,7 @@ table per suite, merge the numbers into ``DIR/results.json`` and write plots bes
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 from typing import Annotated
@@ -13,7 +14,8 @@ from rich.table import Table as RichTable
 
 from markerservo.bench import RESULTS_FILE, SUITES, Table, get_suites, merge_results
 
-console = Console(highlight=False)
+# Wide when piped to a file (a log of the full run) so the tables keep their columns.
+console = Console(highlight=False, width=None if sys.stdout.isatty() else 160)
 
 
 def _print(table: Table) -> None:
