@@ -42,10 +42,12 @@ from markerservo.messages import Command
 from markerservo.ros import convert, params, qos
 from markerservo.ros.servo_core import ServoConfig, ServoCore, ServoStep
 from markerservo.ros.throttle import Throttle
+from markerservo.ros.transport import use_large_image_profile
 
 NODE_NAME = "markerservo_servo"
 BEHAVIOR_PREFIX = "behavior_params"
-FLUSH_TIMEOUT_S = 1.0  # how long shutdown waits for the zero command to be acknowledged
+FLUSH_TIMEOUT_S = 1.0
+SPIN_PERIOD_S = 0.05  # the longest a stop request waits for the spin loop to notice it  # how long shutdown waits for the zero command to be acknowledged
 
 
 def behavior_param_defaults(name: str) -> dict[str, Any]:
@@ -169,7 +171,8 @@ class ServoNode(Node):
             step = self.core.stop("internal", f"{type(exc).__name__}: {exc}", self._now())
         if step.error is not None:
             self._error(f"not acting on an image: {step.error}")
-        self.publish_step(step)
+        # The image's own stamp, exactly (a float round trip would move it by ~100 ns).
+        self.publish_step(step, msg.header.stamp if step.stamp == stamp else None)
 
     def on_watchdog(self) -> None:
         try:
@@ -181,11 +184,12 @@ class ServoNode(Node):
             self._error(f"watchdog failed: {type(exc).__name__}: {exc}")
 
     # --- output -------------------------------------------------------------------------
-    def publish_command(self, cmd: Command, stamp: float) -> None:
+    def publish_command(self, cmd: Command, stamp: Any) -> None:
+        """Twist, or TwistStamped whose stamp is the image's the command answers."""
         twist = convert.command_to_twist(cmd)
         if self.cfg.twist_stamped:
             out = TwistStamped()
-            out.header = convert.make_header(self.cfg.cmd_frame_id, max(stamp, 0.0))
+            out.header = convert.make_header(self.cfg.cmd_frame_id, stamp)
             out.twist = twist
             self.pub_cmd.publish(out)
         else:
@@ -193,9 +197,10 @@ class ServoNode(Node):
         if cmd.gripper is not None:
             self.pub_gripper.publish(String(data=cmd.gripper))
 
-    def publish_step(self, step: ServoStep) -> None:
+    def publish_step(self, step: ServoStep, stamp: Any = None) -> None:
         if step.command is not None:
-            self.publish_command(step.command, step.stamp)
+            t = stamp if stamp is not None else convert.seconds_to_stamp(max(step.stamp, 0.0))
+            self.publish_command(step.command, t)
         key = (self.core.behavior.state, self.core.watchdog)
         if key != self._last_state:
             self._last_state = key
@@ -214,8 +219,15 @@ class ServoNode(Node):
         self.pub_state.wait_for_all_acked(Duration(seconds=FLUSH_TIMEOUT_S / 2))
 
 
-def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt
+class _StopRequest:
+    """SIGINT/SIGTERM set a flag that the spin loop checks: raising from the handler could
+    land inside an rclpy C++ call and turn into a RuntimeError there."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.signum = signum
 
 
 def run(
@@ -227,15 +239,18 @@ def run(
     args = params.ros_args(list(sys.argv[1:] if argv is None else argv), params_file)
     if behavior is not None:
         args += ["--ros-args", "-p", f"behavior:={behavior}"]
+    use_large_image_profile()  # before rclpy.init creates the DDS participant
     # Our own handlers: rclpy's would shut the context down before the zero command is sent.
     rclpy.init(args=[NODE_NAME, *args], signal_handler_options=SignalHandlerOptions.NO)
-    old = {s: signal.signal(s, _raise_interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    stop = _StopRequest()
+    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     executor = SingleThreadedExecutor()
     try:
         node = ServoNode()
         executor.add_node(node)
-        executor.spin()
+        while stop.signum is None and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_PERIOD_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

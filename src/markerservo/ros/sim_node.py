@@ -42,6 +42,7 @@ from markerservo.messages import Command, GripperAction, Odometry
 from markerservo.pose import rot_z, se3
 from markerservo.ros import convert, params, qos
 from markerservo.ros.throttle import Throttle
+from markerservo.ros.transport import use_large_image_profile
 from markerservo.sim.world import World
 
 NODE_NAME = "markerservo_sim"
@@ -227,6 +228,7 @@ class SimNode(Node):
 def run(argv: Sequence[str] | None = None, params_file: str | None = None) -> int:
     """Init rclpy with ``argv`` (ROS arguments), spin the simulator until Ctrl-C."""
     args = params.ros_args(list(sys.argv[1:] if argv is None else argv), params_file)
+    use_large_image_profile()  # before rclpy.init creates the DDS participant
     rclpy.init(args=[NODE_NAME, *args])
     node = None
     try:

@@ -1,0 +1,74 @@
+"""A Fast DDS profile for camera images: a 16 MB shared-memory segment, 4 MB UDP buffers.
+
+Fast DDS's default shared-memory segment is 512 kB, so a 640x480 bgr8 image (921 kB) goes
+over UDP in ~15 fragments; with the sensor-data (best-effort) QoS one lost fragment loses
+the frame, and with the kernel's default 208 kB receive buffer about half of 30 fps is
+lost on loopback (benchmarks/bench_ros_latency.py measured 209 of 450). With this profile
+none were. The nodes call ``use_large_image_profile()`` before ``rclpy.init``: it only
+acts when Fast DDS is the middleware and the user has not chosen a profile file
+(``FASTDDS_DEFAULT_PROFILES_FILE``); ``MARKERSERVO_FASTDDS_PROFILE=0`` turns it off.
+The XML is written to the temp directory (no package data needed).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from collections.abc import MutableMapping
+from pathlib import Path
+
+PROFILE_XML = """<?xml version="1.0" encoding="UTF-8" ?>
+<dds xmlns="http://www.eprosima.com">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>markerservo_shm</transport_id>
+        <type>SHM</type>
+        <segment_size>16777216</segment_size>
+      </transport_descriptor>
+      <transport_descriptor>
+        <transport_id>markerservo_udp</transport_id>
+        <type>UDPv4</type>
+        <sendBufferSize>4194304</sendBufferSize>
+        <receiveBufferSize>4194304</receiveBufferSize>
+      </transport_descriptor>
+    </transport_descriptors>
+    <participant profile_name="markerservo_large_images" is_default_profile="true">
+      <rtps>
+        <userTransports>
+          <transport_id>markerservo_shm</transport_id>
+          <transport_id>markerservo_udp</transport_id>
+        </userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
+"""
+
+_PROFILE_VARS = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE")
+
+
+def profile_path() -> Path:
+    digest = hashlib.sha1(PROFILE_XML.encode()).hexdigest()[:10]
+    return Path(tempfile.gettempdir()) / f"markerservo-fastdds-{digest}.xml"
+
+
+def use_large_image_profile(env: MutableMapping[str, str] | None = None) -> Path | None:
+    """Point Fast DDS at the profile (in ``env``, default os.environ); the path or None."""
+    env = os.environ if env is None else env
+    rmw = env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    if rmw not in ("rmw_fastrtps_cpp", "rmw_fastrtps_dynamic_cpp"):
+        return None
+    if env.get("MARKERSERVO_FASTDDS_PROFILE", "1") == "0":
+        return None
+    if any(env.get(v) for v in _PROFILE_VARS):
+        return None  # the user's own configuration wins
+    path = profile_path()
+    if not path.is_file() or path.read_text() != PROFILE_XML:
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(PROFILE_XML)
+        tmp.replace(path)  # atomic: parallel nodes never read half a file
+    env["FASTDDS_DEFAULT_PROFILES_FILE"] = str(path)
+    return path
