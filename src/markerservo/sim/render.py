@@ -148,10 +148,17 @@ class Solid:
     _offsets: Mat = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        # Face planes n.p = d, for culling every face in one product.
-        n = np.array([f.normal if f.normal is not None else (0.0, 0.0, 0.0) for f in self.faces])
-        d = np.array([float(f.normal @ f.points[0]) if f.normal is not None else -np.inf
-                      for f in self.faces])  # fmt: skip
+        # Face planes n.p = d, for culling every face in one product (no normal: always).
+        if all(f.normal is not None for f in self.faces):
+            n = np.array([f.normal for f in self.faces], dtype=np.float64).reshape(-1, 3)
+            p0 = np.array([f.points[0] for f in self.faces], dtype=np.float64).reshape(-1, 3)
+            d = np.einsum("ij,ij->i", n, p0)
+        else:
+            n = np.array(
+                [f.normal if f.normal is not None else (0.0, 0.0, 0.0) for f in self.faces]
+            )
+            d = np.array([float(f.normal @ f.points[0]) if f.normal is not None else -np.inf
+                          for f in self.faces])  # fmt: skip
         object.__setattr__(self, "_normals", n.reshape(-1, 3))
         object.__setattr__(self, "_offsets", d)
 
@@ -177,6 +184,22 @@ class SceneGeometry:
     bounds: tuple[float, float, float, float, float, float] | None = None
 
 
+_BOX_CORNERS = np.array([[i, j, k] for k in (-1, 1) for j in (-1, 1) for i in (-1, 1)], float)
+# Corner index = (i>0) + 2 (j>0) + 4 (k>0); faces counter-clockwise seen from outside.
+_BOX_FACES = np.array(
+    [(1, 3, 7, 5), (0, 4, 6, 2), (2, 6, 7, 3), (0, 1, 5, 4), (4, 5, 7, 6), (0, 2, 3, 1)]
+)
+_BOX_NORMALS = np.array(
+    [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)], float
+)
+
+
+def _shades(color: BGR, normals: Mat) -> list[BGR]:
+    k = 0.6 + 0.4 * np.maximum(0.0, normals @ _LIGHT)
+    rgb = np.round(np.outer(k, np.asarray(color, dtype=np.float64))).astype(int).tolist()
+    return [(c[0], c[1], c[2]) for c in rgb]
+
+
 def box_solid(
     name: str,
     center_xy: Sequence[float],
@@ -187,24 +210,14 @@ def box_solid(
     decals: Sequence[Decal] = (),
 ) -> Solid:
     """An upright cuboid standing at height ``z0``, its footprint centred at ``center_xy``."""
-    sx, sy, sz = (float(s) / 2.0 for s in size)
+    half = np.asarray(size, dtype=np.float64) / 2.0
     c, s = math.cos(yaw), math.sin(yaw)
     R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    ctr = np.array([float(center_xy[0]), float(center_xy[1]), z0 + sz])
-    local = np.array([[sx * i, sy * j, sz * k] for k in (-1, 1) for j in (-1, 1) for i in (-1, 1)])
-    v = local @ R.T + ctr  # index = (i>0) + 2 (j>0) + 4 (k>0)
-    faces_idx = {
-        (1, 0, 0): (1, 3, 7, 5),
-        (-1, 0, 0): (0, 4, 6, 2),
-        (0, 1, 0): (2, 6, 7, 3),
-        (0, -1, 0): (0, 1, 5, 4),
-        (0, 0, 1): (4, 5, 7, 6),
-        (0, 0, -1): (0, 2, 3, 1),
-    }
-    faces = []
-    for n_local, idx in faces_idx.items():
-        n = R @ np.asarray(n_local, dtype=np.float64)
-        faces.append(Polygon(v[list(idx)], shade(color, n), n))
+    ctr = np.array([float(center_xy[0]), float(center_xy[1]), z0 + half[2]])
+    pts = ((_BOX_CORNERS * half) @ R.T + ctr)[_BOX_FACES]  # 6 x 4 x 3
+    normals = _BOX_NORMALS @ R.T
+    cols = _shades(color, normals)
+    faces = [Polygon(pts[f], cols[f], normals[f]) for f in range(6)]
     return Solid(name, faces, tuple(decals), ctr)
 
 
@@ -226,12 +239,14 @@ def prism_solid(
     )
     lo = np.column_stack([ring, np.full(sides, z0)])
     hi = np.column_stack([ring, np.full(sides, z0 + height)])
-    faces = [Polygon(hi.copy(), shade(color, np.array([0.0, 0, 1])), np.array([0.0, 0, 1]))]
-    for k in range(sides):
-        k2 = (k + 1) % sides
-        mid = 0.5 * (angles[k] + angles[k] + 2 * math.pi / sides)
-        n = np.array([math.cos(mid), math.sin(mid), 0.0])
-        faces.append(Polygon(np.array([lo[k], lo[k2], hi[k2], hi[k]]), shade(color, n), n))
+    k2 = (np.arange(sides) + 1) % sides
+    sides_pts = np.stack([lo, lo[k2], hi[k2], hi], axis=1)  # sides x 4 x 3
+    mid = angles + math.pi / sides
+    normals = np.column_stack([np.cos(mid), np.sin(mid), np.zeros(sides)])
+    up = np.array([0.0, 0.0, 1.0])
+    cols = _shades(color, np.vstack([up, normals]))
+    faces = [Polygon(hi, cols[0], up)]
+    faces += [Polygon(sides_pts[k], cols[k + 1], normals[k]) for k in range(sides)]
     ctr = np.array([center_xy[0], center_xy[1], z0 + height / 2])
     return Solid(name, faces, tuple(decals), ctr)
 

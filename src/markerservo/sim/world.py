@@ -455,6 +455,7 @@ class World:
             if m.motion is not None
         }
         self._marker_override: dict[int, Mat] = {}
+        self._solid_cache: dict[str, tuple[Any, Solid]] = {}
         self._hidden: set[int] = set()
         self._steps = 0
         self._tick = 0
@@ -624,11 +625,15 @@ class World:
                 items.append(box_solid(r.name, c, m.body_size, th, 0.0, m.body_color, decals))
         for name, ob in self._objects.items():
             T = self._object_T(name, poses)
-            yaw = math.atan2(T[1, 0], T[0, 0])
-            items.append(
-                box_solid(name, (float(T[0, 3]), float(T[1, 3])), ob.spec.size, yaw, float(T[2, 3]), ob.spec.color,
-                          self._decals_on(name, T))
-            )  # fmt: skip
+            key = (T.tobytes(), frozenset(self._hidden), frozenset(self._marker_override))
+            cached = self._solid_cache.get(name)
+            if cached is None or cached[0] != key:  # objects mostly stand still: reuse
+                yaw = math.atan2(T[1, 0], T[0, 0])
+                solid = box_solid(name, (float(T[0, 3]), float(T[1, 3])), ob.spec.size, yaw,
+                                  float(T[2, 3]), ob.spec.color, self._decals_on(name, T))  # fmt: skip
+                cached = (key, solid)
+                self._solid_cache[name] = cached
+            items.append(cached[1])
         for mk in self._markers.values():
             if mk.id in self._hidden:
                 continue
