@@ -21,7 +21,7 @@ from markerservo.calibration import (
 from markerservo.camera import CameraModel
 from markerservo.errors import MarkerServoError
 from markerservo.pose import rot_x, rot_y, rot_z, se3
-from markerservo.sim.render import render_planar
+from markerservo.sim.render import Effects, apply_effects, render_planar
 
 FACING = rot_x(math.pi)  # board z towards the camera, board y up = image up
 
@@ -142,8 +142,23 @@ def test_recovers_the_rendering_camera(model: str, kind: str, shape_tol_px: floa
     assert shift < 1.5 and shape < shape_tol_px
     assert result.rms_px < 0.3
     assert all(e < 1.0 for _, e in result.per_image)
-    assert len(result.per_image) >= 14  # at most a few views dropped as outliers
+    assert len(result.per_image) >= 16  # at most a few views dropped as outliers
+    dropped = sum(v.dropped for v in result.views)  # single ChArUco corners left out
+    assert dropped == 0 if kind == "chessboard" else dropped < 0.05 * 18 * CHARUCO.corner_count
     assert all(r.startswith("reprojection outlier") for _, r in result.rejected)
+
+
+@pytest.mark.parametrize(("model", "kind"), [("plumb_bob", "chessboard"), ("fisheye", "charuco")])
+def test_sensor_noise_jpeg_and_dim_light(model: str, kind: str) -> None:
+    fx = Effects(noise_sigma=3.0, jpeg_quality=90, brightness=-10, contrast=0.8)
+    rng = np.random.default_rng(0)
+    views = [(n, apply_effects(img.copy(), fx, rng)) for n, img in rendered_views(model, kind)]
+    result = calibrate(views, BOARDS[kind], model)  # type: ignore[arg-type]
+    truth = CAMERAS[model]
+    for name in ("fx", "fy", "cx", "cy"):
+        got, want = getattr(result.camera, name), getattr(truth, name)
+        assert abs(got - want) / want < 0.005, (name, got, want)
+    assert result.rms_px < 0.15 and len(result.per_image) >= 14
 
 
 def test_rejects_blurred_duplicate_and_empty_views() -> None:

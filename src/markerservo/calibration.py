@@ -19,7 +19,7 @@ from __future__ import annotations
 import colorsys
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import cv2
@@ -39,6 +39,8 @@ DEFAULT_MAX_BLUR_PX = 5.0  # edge 10-90 % rise (px); sharp images ~1.5-3 px, Ope
 DEFAULT_DUPLICATE_FRACTION = 0.01  # mean corner shift, as a fraction of the image diagonal
 DEFAULT_OUTLIER_FACTOR = 3.0  # view RMS above this many times the median view RMS
 MIN_OUTLIER_PX = 0.25  # ...and above this, so that a spread of good sub-pixel views never counts
+CORNER_OUTLIER_FACTOR = 6.0  # one ChArUco corner: error above this many times the median...
+MIN_CORNER_PX = 0.5  # ...and above this
 COVERAGE_GRID = (8, 6)
 DETECT_MAX_SIDE = 1600  # px: larger images are searched downscaled (see _chessboard)
 _BLUR_WINDOW = 21  # local contrast window (px): spans edges blurred up to sigma ~4 px
@@ -55,6 +57,7 @@ class BoardView:
     object_points: FloatArray
     ids: NDArray[np.int32] | None
     blur_px: float
+    dropped: int = 0  # ChArUco corners left out as reprojection outliers
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,7 +79,7 @@ class CalibrationResult:
 
 
 # --- corner finding -------------------------------------------------------------------
-_SB_FLAGS = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE  # ACCURACY: 4x slower
+_SB_FLAGS = cv2.CALIB_CB_NORMALIZE_IMAGE  # EXHAUSTIVE: 3x slower on a miss, ACCURACY: 4x
 _CLASSIC_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
 _SUBPIX = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 40, 1e-3)
 
@@ -255,8 +258,8 @@ def _duplicate_of(view: BoardView, kept: list[BoardView], tol_px: float) -> str 
 # --- calibration ----------------------------------------------------------------------
 def _fit(
     views: list[BoardView], size: tuple[int, int], model: Model, k_coefficients: int
-) -> tuple[FloatArray, FloatArray, list[float]]:
-    """K, dist and per-view RMS (px) of one least-squares fit."""
+) -> tuple[FloatArray, FloatArray, list[FloatArray]]:
+    """K, dist and every view's per-corner reprojection errors (px) of one fit."""
     obj = [np.asarray(v.object_points, np.float64).reshape(-1, 1, 3) for v in views]
     img = [np.asarray(v.image_points, np.float64).reshape(-1, 1, 2) for v in views]
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)
@@ -282,15 +285,19 @@ def _fit(
     D_out: FloatArray = np.asarray(D, dtype=np.float64).reshape(-1)
     if model == "plumb_bob":
         D_out = D_out[: 8 if k_coefficients == 6 else 5]
-    errs = []
+    errs: list[FloatArray] = []
     for o, i, r, t in zip(obj, img, rvecs, tvecs, strict=True):
         if model == "fisheye":
             proj, _ = cv2.fisheye.projectPoints(o, r, t, K_out, D_out)
         else:
             proj, _ = cv2.projectPoints(o, r, t, K_out, D_out)
         e = np.asarray(proj, dtype=np.float64).reshape(-1, 2) - i.reshape(-1, 2)
-        errs.append(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))))
+        errs.append(np.linalg.norm(e, axis=1))
     return K_out, D_out, errs
+
+
+def _rms(e: FloatArray) -> float:
+    return float(np.sqrt(np.mean(e * e)))
 
 
 def _hsv_color(k: int, n: int) -> tuple[int, int, int]:
@@ -425,22 +432,41 @@ def calibrate(
 
     if size is None or len(kept) < min_views:
         raise too_few(len(kept))
-    K, D, errs = _fit(kept, size, model, k_coefficients)
-    # Outlier pass: drop views far worse than the rest (mis-ordered corners, a bent board,
-    # motion blur along the board) and fit again, keeping at least min_views.
-    for _ in range(5):
-        med = float(np.median(errs))
-        limit = max(outlier_factor * med, MIN_OUTLIER_PX)
-        worst = int(np.argmax(errs))
-        if errs[worst] <= limit or len(kept) - 1 < min_views:
-            break
-        v = kept.pop(worst)
-        rejected.append(
-            (v.name, f"reprojection outlier ({errs[worst]:.2f} px, median {med:.2f} px)")
-        )
-        K, D, errs = _fit(kept, size, model, k_coefficients)
-    n_pts = np.array([len(v.image_points) for v in kept], dtype=np.float64)
-    rms = float(np.sqrt(np.sum(np.square(errs) * n_pts) / np.sum(n_pts)))
+    need_corners = min_corners(board)
+    K, D, resid = _fit(kept, size, model, k_coefficients)
+    # Outlier passes. ChArUco views may lose single corners that landed on an edge of a
+    # marker (steep views, thin white rings), as long as they keep min_corners; then whole
+    # views far worse than the rest are dropped (mis-ordered corners, a bent board, motion
+    # blur along the board), keeping at least min_views. Each change is followed by a fit.
+    for _ in range(8):
+        all_res = np.concatenate(resid)
+        corner_limit = max(CORNER_OUTLIER_FACTOR * float(np.median(all_res)), MIN_CORNER_PX)
+        changed = False
+        for k, (v, e) in enumerate(zip(kept, resid, strict=True)):
+            bad = e > corner_limit
+            if v.ids is not None and bad.any() and int((~bad).sum()) >= need_corners:
+                kept[k] = replace(
+                    v,
+                    image_points=v.image_points[~bad],
+                    object_points=v.object_points[~bad],
+                    ids=v.ids[~bad],
+                    dropped=v.dropped + int(bad.sum()),
+                )
+                changed = True
+        if not changed:
+            errs = [_rms(e) for e in resid]
+            med = float(np.median(errs))
+            worst = int(np.argmax(errs))
+            if errs[worst] <= max(outlier_factor * med, MIN_OUTLIER_PX) or len(kept) <= min_views:
+                break
+            v = kept.pop(worst)
+            rejected.append(
+                (v.name, f"reprojection outlier ({errs[worst]:.2f} px, median {med:.2f} px)")
+            )
+        K, D, resid = _fit(kept, size, model, k_coefficients)
+    errs = [_rms(e) for e in resid]
+    all_res = np.concatenate(resid)
+    rms = _rms(all_res)
     K[0, 1] = 0.0  # no skew: CameraModel / ROS camera_info expect none
     camera = CameraModel(K, D, size[0], size[1], model, name)
     coverage, frac = coverage_image(kept, size, first)

@@ -61,13 +61,10 @@ def print_result(result: CalibrationResult, unreadable: list[tuple[str, str]]) -
     table.add_column("RMS px", justify="right")
     for view, (name, rms) in zip(result.views, result.per_image, strict=True):
         style = "yellow" if rms > 2 * result.rms_px and rms > 0.5 else None
-        table.add_row(
-            escape(name),
-            str(len(view.image_points)),
-            f"{view.blur_px:.1f}",
-            f"{rms:.3f}",
-            style=style,
-        )
+        used = str(len(view.image_points))
+        if view.dropped:
+            used += f" (-{view.dropped} outliers)"
+        table.add_row(escape(name), used, f"{view.blur_px:.1f}", f"{rms:.3f}", style=style)
     out_console.print(table)
     rejected = unreadable + result.rejected
     if rejected:
