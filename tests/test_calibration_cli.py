@@ -77,6 +77,13 @@ def test_calibrate_charuco_fisheye_video(
     assert abs(cam.fx - 260.0) / 260.0 < 0.01  # H.264 at crf 12 costs a little accuracy
     assert "board_000001.png" in printed and "duplicate of board_000000.png" in printed
     assert cov.is_file()
+    # --max-frames caps the video (3 poses), --every skips the resting frames
+    assert main([*args, "--out", str(out), "--max-frames", "9", "--every", "3"]) == 1
+    err = capsys.readouterr().err
+    assert "only 3 usable view(s)" in err and "duplicate" not in err
+    webcam = ["calibrate", "0", "--corners", "8x6", "--square", "0.02"]
+    assert main(webcam) == 1
+    assert "--max-frames" in capsys.readouterr().err
 
 
 def test_calibrate_user_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -38,9 +38,12 @@ COVERAGE_WARN = 0.5
 
 
 def _frames(
-    sources: list[str], every: int, skipped: list[tuple[str, str]]
+    sources: list[str], every: int, max_frames: int | None, skipped: list[tuple[str, str]]
 ) -> Iterator[tuple[str, NDArray[Any]]]:
-    for item in iter_frames(open_sources(sources)):
+    resolved = open_sources(sources)
+    if max_frames is None and any(s.kind == "webcam" for s in resolved):
+        raise MarkerServoError("a webcam never ends: give --max-frames N (frames to read)")
+    for item in iter_frames(resolved, max_frames):
         if not isinstance(item, Frame):
             skipped.append((f"{Path(str(item.source)).name}#{item.index}", item.reason))
             continue
@@ -131,6 +134,9 @@ def calibrate_command(
         help="Reject views whose corners moved less than this share of the image diagonal.",
     ),
     every: int = typer.Option(1, "--every", min=1, help="Videos: use every Nth frame."),
+    max_frames: int | None = typer.Option(
+        None, "--max-frames", min=1, help="Videos/webcams: read at most N frames of each."
+    ),
     min_views: int = typer.Option(MIN_VIEWS, "--min-views", min=3, help="Views needed."),
 ) -> None:
     """Calibrate a camera from views of a chessboard or ChArUco board; write ost.yaml."""
@@ -144,7 +150,7 @@ def calibrate_command(
     with err.status("finding corners and calibrating ..."):
         try:
             result = calibrate(
-                _frames(sources, every, unreadable),
+                _frames(sources, every, max_frames, unreadable),
                 spec,
                 model,  # type: ignore[arg-type]
                 k_coefficients=k_coefficients,
