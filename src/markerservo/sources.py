@@ -1,9 +1,12 @@
-"""Image sources for offline tools: image files, folders, video files and webcams.
+"""Image sources for offline tools: image files, folders, video files, webcams, ROS bags.
 
 ``open_sources(["a.png", "shots/", "run.mp4", "0"])`` checks every argument up front (a
 missing path is a MarkerServoError naming it) and ``iter_frames`` then yields, in order,
 a ``Frame`` for every decoded image and an ``Unreadable`` for every one that could not be
-decoded, so a caller can report it and carry on.
+decoded, so a caller can report it and carry on. ROS 1 ``.bag`` files and rosbag2
+folders / ``.db3`` / ``.mcap`` files are read through ``markerservo.ros.bags`` (rosbags,
+no rclpy), one image topic each (``open_sources(specs, topic="/camera/image_raw")``; the
+only image topic when none is given).
 """
 
 from __future__ import annotations
@@ -81,16 +84,22 @@ class Unreadable:
 
 @dataclass(frozen=True)
 class Source:
-    """One SOURCE argument resolved: kind is 'image', 'video' or 'webcam'."""
+    """One SOURCE argument resolved: kind is 'image', 'video', 'webcam' or 'bag'
+    (``topic``: the bag's image topic, ``count`` its messages, ``bag_fps`` their rate)."""
 
     kind: str
     target: str | int
+    topic: str | None = None
+    count: int | None = None
+    bag_fps: float | None = None
 
     @property
     def frame_count(self) -> int | None:
         """Frames this source will give (None when unknown: webcams, odd containers)."""
         if self.kind == "image":
             return 1
+        if self.kind == "bag":
+            return self.count
         if self.kind == "webcam":
             return None
         cap = cv2.VideoCapture(str(self.target), cv2.CAP_FFMPEG)
@@ -104,6 +113,8 @@ class Source:
     def fps(self) -> float | None:
         if self.kind == "image":
             return None
+        if self.kind == "bag":
+            return self.bag_fps
         cap = _capture(self.target)
         try:
             f = cap.get(cv2.CAP_PROP_FPS) if cap.isOpened() else 0.0
@@ -124,11 +135,23 @@ def _is_file_source(p: Path) -> bool:
     return ext in IMAGE_EXTENSIONS or ext in VIDEO_EXTENSIONS
 
 
-def resolve(spec: str) -> list[Source]:
-    """One SOURCE argument -> the sources it names (a directory gives its files by name)."""
+def _bag(p: Path, topic: str | None) -> Source:
+    from markerservo.ros.bags import select_topic
+
+    t = select_topic(p, topic)
+    return Source("bag", str(p), t.topic, t.count, t.fps)
+
+
+def resolve(spec: str, topic: str | None = None) -> list[Source]:
+    """One SOURCE argument -> the sources it names (a directory gives its files by name;
+    a bag its image ``topic``)."""
     if spec.strip().isdigit():
         return [Source("webcam", int(spec))]
+    from markerservo.ros.bags import is_bag  # no rclpy: rosbags only when a bag is read
+
     p = Path(spec)
+    if is_bag(p):
+        return [_bag(p, topic)]
     if p.is_dir():
         files = sorted(
             (f for f in p.iterdir() if f.is_file() and not f.name.startswith(".")),
@@ -149,16 +172,21 @@ def resolve(spec: str) -> list[Source]:
     )
 
 
-def open_sources(specs: Sequence[str]) -> list[Source]:
-    """Resolve every SOURCE argument before reading anything, so a typo fails fast."""
+def open_sources(specs: Sequence[str], topic: str | None = None) -> list[Source]:
+    """Resolve every SOURCE argument before reading anything, so a typo fails fast.
+
+    ``topic`` is the image topic of the bags among them (it is an error without a bag).
+    """
     if not specs:
         raise MarkerServoError("give at least one SOURCE: image files, a folder, a video or 0")
     out: list[Source] = []
     for spec in specs:
-        found = resolve(spec)
+        found = resolve(spec, topic)
         if not found:
             raise MarkerServoError(f"folder {spec} has no image or video files")
         out.extend(found)
+    if topic is not None and not any(s.kind == "bag" for s in out):
+        raise MarkerServoError("--topic is for ROS bags, and no SOURCE is a bag")
     return out
 
 
@@ -210,8 +238,25 @@ def _video_frames(target: str | int, max_frames: int | None) -> Iterator[Frame |
         cap.release()
 
 
+def _bag_frames(source: Source, max_frames: int | None) -> Iterator[Frame | Unreadable]:
+    from markerservo.ros.bags import iter_bag_images
+
+    assert source.topic is not None
+    for i, stamp, img, error in iter_bag_images(str(source.target), source.topic, max_frames):
+        if img is None:
+            yield Unreadable(source.target, i, error)
+        else:
+            yield Frame(img, source.target, i, stamp)
+
+
 def iter_source(source: Source, max_frames: int | None = None) -> Iterator[Frame | Unreadable]:
-    """Frames of one source. A file that is no image is tried as a video before giving up."""
+    """Frames of one source. A file that is no image is tried as a video before giving up.
+
+    A bag's frames carry the image header stamp (ROS time, s) as ``stamp``.
+    """
+    if source.kind == "bag":
+        yield from _bag_frames(source, max_frames)
+        return
     if source.kind == "image":
         img = read_image(str(source.target))
         if img is not None:

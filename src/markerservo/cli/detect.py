@@ -168,7 +168,14 @@ def detect_command(
     sources: list[str] = typer.Argument(
         ...,
         metavar="SOURCE...",
-        help="Image files, folders (sorted by name), videos, webcam index.",
+        help="Image files, folders (sorted by name), videos, webcam index, ROS bags "
+        "(.bag, rosbag2 folder, .db3, .mcap).",
+    ),
+    topic: str | None = typer.Option(
+        None,
+        "--topic",
+        "-t",
+        help="Image topic of the ROS bags (Image or CompressedImage); default: the only one.",
     ),
     dictionary: list[str] = typer.Option(
         [DEFAULT_DICTIONARY],
@@ -201,8 +208,9 @@ def detect_command(
         help="Re-fit corners to the marker edges: more accurate far poses, ~0.3 ms per marker.",
     ),
 ) -> None:
-    """Find markers (and, with --camera and --marker-size, their poses) in images or video."""
-    srcs = open_sources(sources)
+    """Find markers (and, with --camera and --marker-size, their poses) in images, video or
+    ROS bags (e.g. markerservo detect run.bag --topic /camera/image_raw)."""
+    srcs = open_sources(sources, topic)
     detector = Detector(dictionary, ids=parse_ids(ids) if ids else None, refine_edges=refine_edges)
     cam = load_camera(camera) if camera else None
     sizes = MarkerSizes.parse(marker_size) if marker_size else None
