@@ -105,6 +105,9 @@ class Observation:
     camera: CameraModel | None = None
     T_base_cam: Mat = field(default_factory=lambda: np.eye(4))
     image_seen: bool = True  # False when no new frame arrived this step
+    # The frame itself (BGR), for behaviours that map from it (overhead navigation); None
+    # unless the behaviour asks for it (the runner fills it when ``needs_image`` is set).
+    image: NDArray[np.uint8] | None = None
 
     def find(self, marker_id: int) -> MarkerObservation | None:
         for m in self.markers:

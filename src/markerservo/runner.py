@@ -3,6 +3,14 @@
 This is a shell around the pure core (DESIGN.md): it owns the clock, the recorder and
 Ctrl-C. The behaviour sees only what a robot would (images, odometry), never ground truth;
 ground truth goes to the recorder for the top-view plot and the ``true_*`` metrics.
+
+Two kinds of behaviour camera. Onboard (the default): the primary camera rides on the
+robot and the behaviour gets marker poses in base_link. Fixed (a behaviour with
+``camera_mount = "fixed"``, e.g. ``overhead-nav``): the scene's fixed camera (the primary
+one if it is fixed); the behaviour gets its calibration once at set-up through
+``set_camera(model, T_world_cam)`` -- read from the scene's camera spec as a user reads a
+calibration file -- and the frame itself in ``Observation.image`` when it sets
+``needs_image``. Either way the controlled robot is driven by ``world.step(cmd)``.
 """
 
 from __future__ import annotations
@@ -22,10 +30,10 @@ from markerservo.errors import MarkerServoError
 from markerservo.markers import Detector
 from markerservo.messages import Command, Observation, Odometry
 from markerservo.perception import Perception
-from markerservo.pose import MarkerSizes, inv, rot_z, se3
+from markerservo.pose import MarkerSizes, inv, rot_z, se3, wrap_angle, yaw_of
 from markerservo.report.overlay import annotate
 from markerservo.report.recorder import RunRecorder
-from markerservo.sim.world import World
+from markerservo.sim.world import Footprint, Truth, World
 
 # The seed-000 stop thresholds the true final errors are judged against.
 DISTANCE_TOLERANCE_M = 0.05
@@ -74,6 +82,72 @@ def _perception_for(world: World, camera: str) -> Perception:
         default=markers[0].size if markers else 0.1, by_id={m.id: m.size for m in markers}
     )
     return Perception(cam.model, Detector(dictionaries), sizes, np.asarray(cam.T_base_cam))
+
+
+def _detector_for(world: World) -> tuple[Detector, MarkerSizes]:
+    markers = world.scene.markers
+    dictionaries = sorted({m.dictionary for m in markers}) or ["DICT_5X5_250"]
+    sizes = MarkerSizes(
+        default=markers[0].size if markers else 0.1, by_id={m.id: m.size for m in markers}
+    )
+    return Detector(dictionaries), sizes
+
+
+def _behavior_camera(world: World, bhv: Behavior[Any]) -> str:
+    """The camera the behaviour sees through: the primary camera, or for a behaviour with a
+    fixed camera the primary one if it is fixed, else the scene's first fixed camera."""
+    if getattr(bhv, "camera_mount", "onboard") != "fixed":
+        return world.primary_camera
+    if world.cameras[world.primary_camera].T_world_cam is not None:
+        return world.primary_camera
+    fixed = [n for n, c in world.cameras.items() if c.T_world_cam is not None]
+    if not fixed:
+        raise MarkerServoError(
+            f"behaviour {bhv.name!r} needs a fixed camera (e.g. an overhead one) and scene "
+            f"{world.scene.name!r} has none; use a scene like overhead_arena"
+        )
+    return fixed[0]
+
+
+def _calibration(world: World, camera: str) -> tuple[Any, Any]:
+    """A fixed camera's (model, T_world_cam) as the scene file states them: what a user
+    has in their calibration file, not a per-step truth."""
+    spec = next(c for c in world.scene.cameras if c.name == camera)
+    return spec.model, np.asarray(spec.pose, dtype=np.float64).copy()
+
+
+def _point_to_footprint(x: float, y: float, f: Footprint) -> float:
+    """Distance from a point to a footprint's shape (0 inside)."""
+    if f.radius > 0:
+        return max(0.0, math.hypot(x - f.x, y - f.y) - f.radius)
+    c, s = math.cos(f.yaw), math.sin(f.yaw)
+    dx, dy = x - f.x, y - f.y
+    lx, ly = c * dx + s * dy, -s * dx + c * dy
+    return math.hypot(max(abs(lx) - f.hx, 0.0), max(abs(ly) - f.hy, 0.0))
+
+
+def _clearance(truth: Truth, robot: str) -> float:
+    """True gap between a circular robot's footprint and the nearest other body (m; < 0
+    overlapping, NaN for a rectangular robot)."""
+    fp = truth.footprints[robot]
+    if fp.radius <= 0:
+        return math.nan
+    others = [*truth.static, *(f for n, f in truth.footprints.items() if n != robot)]
+    if not others:
+        return math.inf
+    return min(_point_to_footprint(fp.x, fp.y, o) for o in others) - fp.radius
+
+
+def _target_errors(world: World, target_id: int | None) -> tuple[float, float]:
+    """Ground-truth parking errors: robot base to the target marker's floor position (m)
+    and robot heading to the marker's x axis (rad)."""
+    truth = world.truth()
+    T_wm = truth.marker_poses.get(target_id) if target_id is not None else None
+    if T_wm is None:
+        return math.nan, math.nan
+    r = truth.robots[world.controlled]
+    dist = math.hypot(r.x - float(T_wm[0, 3]), r.y - float(T_wm[1, 3]))
+    return dist, wrap_angle(r.theta - yaw_of(T_wm))
 
 
 def _true_errors(world: World, target_id: int | None, d_desired: float) -> tuple[float, float]:
@@ -136,9 +210,20 @@ def run(
     world = world or World.from_scene(
         config.scene, seed=config.seed, realtime=config.realtime, overrides=config.scene_overrides
     )
-    camera_name = world.primary_camera
-    perception = _perception_for(world, camera_name)
     bhv = behavior or make_behavior(config.behavior, **config.params)
+    camera_name = _behavior_camera(world, bhv)
+    fixed = world.cameras[camera_name].T_world_cam is not None
+    if fixed:
+        model, T_world_cam = _calibration(world, camera_name)
+        set_camera = getattr(bhv, "set_camera", None)
+        if callable(set_camera):
+            set_camera(model, T_world_cam)
+        # Fixed camera: marker poses in base_link mean nothing; detections are only drawn.
+        detector, sizes = _detector_for(world)
+        perception = Perception(model, detector, sizes, np.eye(4))
+    else:
+        perception = _perception_for(world, camera_name)
+    needs_image = bool(getattr(bhv, "needs_image", False))
     robot_type = world.robot(world.controlled).spec.type
     limiter = Limiter(limits_for(robot_type))
     d_desired = float(getattr(bhv.params, "d_desired", 0.0) or 0.0)
@@ -153,6 +238,8 @@ def run(
             video=config.video,
             limits=_limits_dict(limiter.limits),
             state_events=False,
+            distance_tolerance_m=getattr(bhv, "goal_distance_tolerance_m", DISTANCE_TOLERANCE_M),
+            heading_tolerance_rad=getattr(bhv, "goal_heading_tolerance_rad", HEADING_TOLERANCE_RAD),
         )
         _geometry(world, rec)
     r0 = world.truth().robots[world.controlled]
@@ -162,6 +249,8 @@ def run(
     wall0 = time.monotonic()
     frames = detected = after_first = seen_after = 0
     goal_since = math.nan
+    truth_path = [(r0.x, r0.y)]
+    min_clearance = math.inf
     try:
         while world.time < config.duration - 1e-9 and not bhv.done:
             if bhv.state in GOAL_STATES:
@@ -173,27 +262,37 @@ def run(
             sim = world.step(cmd)
             image = sim.images.get(camera_name)
             percept = None
-            if image is not None:
+            if image is not None and (not fixed or (rec is not None and config.video)):
                 percept = perception.perceive(
                     image, sim.stamps.get(camera_name, sim.time), sim.odometry
                 )
+            if percept is not None and not fixed:
                 obs = percept.observation
-                frames += 1
-                detected += bool(obs.markers)
-                if obs.markers or after_first:
-                    after_first += 1
-                    seen_after += bool(obs.markers)
             else:
                 obs = Observation(
                     t=sim.time, odometry=sim.odometry, camera=perception.camera,
-                    T_base_cam=perception.T_base_cam, image_seen=False,
+                    T_base_cam=perception.T_base_cam, image_seen=image is not None,
                 )  # fmt: skip
             raw = bhv.step(Observation(
                 t=sim.time, markers=obs.markers, odometry=obs.odometry, camera=obs.camera,
                 T_base_cam=obs.T_base_cam, image_seen=obs.image_seen,
+                image=image if needs_image else None,
             ))  # fmt: skip
             cmd = limiter.apply(raw, world.dt)
             tel = bhv.telemetry()
+            # what the behaviour saw: a fixed camera's behaviour reports its robot's marker
+            seen = tel.get("robot_visible", math.nan) > 0 if fixed else bool(obs.markers)
+            if image is not None:
+                frames += 1
+                detected += seen
+                if seen or after_first:
+                    after_first += 1
+                    seen_after += seen
+            if fixed:
+                truth = world.truth()
+                r = truth.robots[world.controlled]
+                truth_path.append((r.x, r.y))
+                min_clearance = min(min_clearance, _clearance(truth, world.controlled))
             if rec is not None:
                 for tr in bhv.pop_events():
                     rec.event(tr.t, "state", **tr.to_dict())
@@ -201,13 +300,15 @@ def run(
                 odo = odom_in_world(start, sim.odometry)
                 rec.sample(
                     sim.time, state=bhv.state, command=cmd, telemetry=tel,
-                    detected=bool(obs.markers), robot_pose=(r.x, r.y, r.theta),
+                    detected=seen, robot_pose=(r.x, r.y, r.theta),
                     odometry_pose=odo,
                 )  # fmt: skip
                 if percept is not None and image is not None and config.video:
                     tid = tel.get("target_id", math.nan)
+                    overlay = getattr(bhv, "draw_overlay", None)
+                    frame = overlay(image) if callable(overlay) else image
                     rec.frame(sim.time, annotate(
-                        image, percept.detections, percept.poses, perception.camera,
+                        frame, percept.detections, percept.poses, perception.camera,
                         state=bhv.state, command=cmd, telemetry=tel, t=sim.time,
                         highlight=int(tid) if math.isfinite(tid) else None,
                     ))  # fmt: skip
@@ -220,7 +321,12 @@ def run(
         world.step(Command.stop())
     tel = bhv.telemetry()
     tid = tel.get("target_id", math.nan)
-    e_d, e_th = _true_errors(world, int(tid) if math.isfinite(tid) else None, d_desired)
+    if fixed:
+        # Parking on a target (seed 002): the robot base onto the target marker, its heading.
+        p_tid = getattr(bhv.params, "target_id", None)
+        e_d, e_th = _target_errors(world, p_tid if isinstance(p_tid, int) else None)
+    else:
+        e_d, e_th = _true_errors(world, int(tid) if math.isfinite(tid) else None, d_desired)
     extra: dict[str, Any] = {
         "state": bhv.state,
         "true_final_distance_error_m": e_d,
@@ -232,6 +338,27 @@ def run(
         # seed 000 question 3: how well the marker is kept in view once found
         "seen_after_first_sight": seen_after / after_first if after_first else 0.0,
     }
+    if fixed:
+        truth_path.append((world.truth().robots[world.controlled].x,
+                           world.truth().robots[world.controlled].y))  # fmt: skip
+        pts = np.asarray(truth_path)
+        extra.update({
+            "final_position_error_m": e_d,
+            "final_heading_error_deg": math.degrees(e_th) if math.isfinite(e_th) else None,
+            "driven_path_length_m": float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1))),
+            "min_clearance_m": min_clearance if math.isfinite(min_clearance) else None,
+        })  # fmt: skip
+    run_metrics = getattr(bhv, "run_metrics", None)
+    if callable(run_metrics):
+        extra.update(run_metrics())
+    if rec is not None:
+        map_image = getattr(bhv, "map_image", None)
+        img = map_image() if callable(map_image) else None
+        if img is not None:
+            rec.add_image("map.png", img)
+        planned = getattr(bhv, "first_path", None)
+        if fixed and getattr(bhv, "has_extrinsics", False) and planned is not None:
+            rec.set_planned_path(planned)  # the floor frame is the world's
     at_goal = bhv.state in GOAL_STATES
     success = (bool(bhv.success) or (not bhv.done and at_goal)) and not interrupted
     if bhv.reason:

@@ -11,6 +11,7 @@ from typing import Any
 
 from markerservo.behaviors.base import Behavior, Transition, select_target
 from markerservo.behaviors.chase import ChaseBehavior, ChaseBehaviorParams
+from markerservo.behaviors.overhead_nav import OverheadNav, OverheadNavParams
 from markerservo.behaviors.pick_and_follow import PickAndFollow, PickAndFollowParams
 from markerservo.behaviors.search_and_stop import SearchAndStop, SearchAndStopParams
 from markerservo.errors import MarkerServoError
@@ -21,6 +22,7 @@ BEHAVIORS: dict[str, BehaviorFactory] = {
     "search-and-stop": SearchAndStop,
     "chase": ChaseBehavior,
     "pick-and-follow": PickAndFollow,
+    "overhead-nav": OverheadNav,
 }
 
 
@@ -40,6 +42,8 @@ __all__ = [
     "BehaviorFactory",
     "ChaseBehavior",
     "ChaseBehaviorParams",
+    "OverheadNav",
+    "OverheadNavParams",
     "PickAndFollow",
     "PickAndFollowParams",
     "SearchAndStop",

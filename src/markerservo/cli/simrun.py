@@ -19,6 +19,7 @@ DEFAULT_SCENES: dict[str, str] = {
     "search-and-stop": "search",
     "chase": "chase",
     "pick-and-follow": "robomaster_pick",
+    "overhead-nav": "overhead_arena",
 }
 DEMO_DIR = Path("runs/demo")
 
@@ -81,6 +82,12 @@ def run_and_report(
         f" {m.get('true_final_heading_error_deg') or float('nan'):+.1f}°"
         f" | {m.get('real_time_factor', 0):.1f}x real time",
     )
+    planned = m.get("planned_path_length_m")
+    if isinstance(planned, float):
+        console.print(
+            f"path planned {planned:.2f} m, driven {m.get('driven_path_length_m') or 0.0:.2f} m,"
+            f" {m.get('replans', 0)} re-plans, {m.get('collisions', 0)} collisions"
+        )
     console.print(f"run directory: {out}/ ({', '.join(m.get('files', []))})")
     return m
 
@@ -126,7 +133,7 @@ def _make_command(behavior: str) -> Any:
 
 
 def register(sim_app: typer.Typer, root: typer.Typer) -> None:
-    """``sim search-and-stop | chase | pick-and-follow`` and the root ``demo``."""
+    """``sim search-and-stop | chase | pick-and-follow | overhead-nav`` and the root ``demo``."""
     for name in DEFAULT_SCENES:
         sim_app.command(name)(_make_command(name))
 
