@@ -89,6 +89,24 @@ def test_charuco_pdf_is_true_scale_and_detected(tmp_path: Path) -> None:
     assert scale / 2.0 / PT_PER_MM / 1000.0 == pytest.approx(1.0, rel=2e-3)
 
 
+def stroked_segments(content: str) -> list[tuple[float, float, float, float]]:
+    """Every two-point stroked line (x0, y0, x1, y1) in PDF points."""
+    pat = r"([\d.]+) ([\d.]+) m\s*\n([\d.]+) ([\d.]+) l\s*\nS"
+    return [(float(a), float(b), float(c), float(d)) for a, b, c, d in re.findall(pat, content)]
+
+
+@pytest.mark.parametrize("squares", [(4, 3), (8, 6), (5, 7)])
+def test_ruler_is_50_mm_under_the_board(tmp_path: Path, squares: tuple[int, int]) -> None:
+    spec = BoardSpec("chessboard", squares, 0.02)
+    out = tmp_path / "b.pdf"
+    lay = write_board_pdf(spec, out)
+    (page,) = pdf_pages(out)
+    (ruler,) = [s for s in stroked_segments(page) if s[1] == s[3]]  # the horizontal one
+    x0, y0, x1, _ = ruler
+    assert (x1 - x0) / PT_PER_MM == pytest.approx(50.0, abs=1e-3)
+    assert 10.0 <= y0 / PT_PER_MM < lay.y_mm - 8.0  # inside the page margin, under the label
+
+
 def test_board_texture_matches_the_spec() -> None:
     spec = BoardSpec.charuco((7, 5), 0.04, 0.03, "DICT_5X5_100")
     tex = board_image(spec, 40, 1.0)

@@ -330,20 +330,18 @@ def board_figure(spec: BoardSpec, page: str = "auto") -> tuple[Figure, BoardLayo
                     path, facecolor="black", edgecolor="none", lw=0, gid=f"marker-{marker_id}"
                 )
             )
-    # Label and ruler in the band under the board.
-    ty = lay.y_mm - 3.0
+    # Label, then the ruler under it, in the band under the board (two 6 pt lines ~5.3 mm).
+    ty = lay.y_mm - 2.5
     label = (
         f"{spec.describe()}\nprint at 100 % / actual size, not 'fit to page'; "
         f"check the 50 mm ruler and measure a square"
     )
     ax.text(lay.x_mm, ty, label, fontsize=6, ha="left", va="top")
-    w_mm = spec.squares[0] * s
-    rx = lay.x_mm + w_mm - 50.0 if w_mm >= 120.0 else pw - MARGIN_MM - 50.0
-    ry = ty - 6.5
+    rx, ry = lay.x_mm, lay.y_mm - LABEL_MM + 1.0
     ax.plot([rx, rx + 50.0], [ry, ry], color="black", lw=0.6)
     for t in (rx, rx + 50.0):
         ax.plot([t, t], [ry - 1.0, ry + 1.0], color="black", lw=0.6)
-    ax.text(rx + 25.0, ry + 1.2, "50 mm", fontsize=6, ha="center", va="bottom")
+    ax.text(rx + 51.5, ry, "50 mm", fontsize=6, ha="left", va="center")
     return fig, lay
 
 

@@ -13,7 +13,8 @@ from markerservo.markers import DEFAULT_DICTIONARY, parse_ids
 from markerservo.sheets import A4_MM, SheetSpec, write_pdf, write_pngs
 
 app = typer.Typer(
-    help="Printable marker sheets (PDF at true scale, or PNGs).", no_args_is_help=True
+    help="Printable marker sheets and calibration boards (PDF at true scale, or PNGs).",
+    no_args_is_help=True,
 )
 
 err = Console(stderr=True, highlight=False, soft_wrap=True)
