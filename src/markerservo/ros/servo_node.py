@@ -281,7 +281,8 @@ def usage() -> str:
     ]
     lines += [f"  {n:<{width}}  {t:<8} {d:<30} {h}" for n, t, d, h in rows]
     lines.append(f"behaviour parameters: {BEHAVIOR_PREFIX}.<name> (e.g. -p {BEHAVIOR_PREFIX}.")
-    lines.append("d_desired:=0.3); `markerservo sim --help` lists them per behaviour")
+    lines.append("d_desired:=0.3, or nested under behavior_params: in the YAML); for the chosen")
+    lines.append("behaviour `ros2 param list` shows them with their defaults")
     return "\n".join(lines)
 
 
