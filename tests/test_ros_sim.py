@@ -25,6 +25,7 @@ SERVO = "markerservo.ros.servo_node"
 D_DESIRED = 0.2  # chase default (seed 000): base_link 0.2 m before the marker
 RUN_DEADLINE = 40.0  # s wall; the chase scene reaches STOPPED in ~10 s of sim time
 HOLD = 1.5  # s in STOPPED before judging (the robot has come to rest)
+WAIT_START = 20.0  # s for a node to start and be discovered
 
 
 def chase_errors(truth: dict[str, Any], robot: str, marker: str = "0") -> tuple[float, float]:
@@ -227,3 +228,56 @@ def test_two_robots_in_namespaces_each_reach_their_goal_without_crosstalk() -> N
         finally:
             for p in procs:
                 p.__exit__(None, None, None)
+
+
+def test_sim_publishes_camera_odometry_and_never_acts_on_a_stale_command() -> None:
+    """One Twist moves the robot; 0.5 s later (cmd_timeout) the sim stops it on its own."""
+    from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import CameraInfo, Image
+    from std_msgs.msg import String
+
+    from markerservo.ros import qos
+
+    with (
+        ros_domain() as env,
+        NodeProcess(SIM, ["--ros-args", "-p", "cmd_timeout:=0.5"], env) as sim,
+        TestNode("probe", env) as tn,
+    ):
+        truth = tn.collect(String, "/sim/truth")
+        images = tn.collect(Image, "/camera/image_raw", qos.sensor_qos())
+        infos = tn.collect(CameraInfo, "/camera/camera_info", qos.sensor_qos())
+        odom = tn.collect(Odometry, "/odom", qos.sensor_qos())
+        pub = tn.publisher(Twist, "/cmd_vel", qos.command_qos())
+        ready = lambda: images.messages and infos.messages and odom.messages and truth.messages  # noqa: E731
+        if not tn.spin_until(ready, WAIT_START, alive=sim.alive):
+            _fail("the sim published nothing", sim)
+        img, info = images.messages[-1], infos.messages[-1]
+        assert (img.width, img.height, img.encoding) == (640, 480, "bgr8")
+        assert img.header.frame_id == info.header.frame_id == "front_optical_frame"
+        assert info.k[0] > 0 and (info.width, info.height) == (640, 480)
+        assert (odom.messages[-1].header.frame_id, odom.messages[-1].child_frame_id) == (
+            "odom",
+            "base_link",
+        )
+        # subscription matched before the one command is sent
+        tn.spin_until(lambda: pub.get_subscription_count() > 0, WAIT_START)
+        tw = Twist()
+        tw.angular.z = 1.0
+        pub.publish(tw)
+
+        def robot() -> dict[str, Any]:
+            t = json.loads(truth.messages[-1].data)
+            return dict(t["robots"][t["controlled"]])
+
+        assert tn.spin_until(lambda: robot()["w"] > 0.5, 5.0), "the Twist did not turn the robot"
+        n = len(truth.messages)
+        assert tn.spin_until(lambda: robot()["w"] == 0.0, 5.0), "the stale command kept driving"
+        stopped_after = [json.loads(m.data)["time"] for m in truth.messages[n:]]
+        turning = [
+            json.loads(m.data)["time"]
+            for m in truth.messages
+            if json.loads(m.data)["robots"]["tb3"]["w"] > 0
+        ]
+        # it turned for about cmd_timeout (plus the ramp down), not until a new command
+        assert turning[-1] - turning[0] < 1.2, (turning[0], turning[-1], stopped_after[:1])
