@@ -262,7 +262,9 @@ class OverheadNav(Behavior[OverheadNavParams]):
 
     def reset(self) -> None:
         super().reset()
-        self._mapper = None
+        # The mapper (undistortion maps, the floor) belongs to the fixed camera, not to one
+        # run: it is kept, and rebuilt only by ``set_camera``.
+        self._mapper = getattr(self, "_mapper", None)
         self.arena: ArenaMap | None = None
         self.plan: PlanResult | None = None
         self.first_plan: PlanResult | None = None
