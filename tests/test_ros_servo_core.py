@@ -180,3 +180,40 @@ def test_servo_core_closes_the_chase_loop_in_the_simulator() -> None:
     p = (inv(se3(rot_z(r.theta), [r.x, r.y, 0.0])) @ truth.marker_poses[0])[:3, 3]
     assert abs(p[0] - 0.2) < DISTANCE_TOLERANCE_M
     assert abs(math.atan2(p[1], p[0])) < HEADING_TOLERANCE_RAD
+
+
+def test_servo_core_drives_the_robomaster_to_grasp_a_box() -> None:
+    """pick-and-follow with RoboMaster EP limits: the gripper requests pass the core (open at
+    the start, close at the box) and the simulated gripper ends up holding the box."""
+    world = World.from_scene("robomaster_pick", seed=0)
+    cam = world.cameras[world.primary_camera]
+    cfg = ServoConfig(
+        behavior="pick-and-follow",
+        robot_type="robomaster_ep",
+        marker_size=0.04,  # the boxes' markers (55-57); the Thymio's 74 is 0.08
+        marker_sizes="74=0.08",
+        camera_pose=(0.12, 0.0, 0.22, 0.0, 0.0, 0.0),  # the arm camera in that scene
+    )
+    c = ServoCore(cfg, camera=cam.model)
+    cmd = Command.stop()
+    grips: list[tuple[float, str]] = []
+    closed_at = math.inf
+    sideways = 0
+    while world.time < min(40.0, closed_at + 1.5):
+        sim = world.step(cmd)
+        img = sim.images.get(world.primary_camera)
+        if img is None:
+            continue
+        c.update_odometry(sim.odometry)
+        step = c.on_image(img, "bgr", sim.stamps[world.primary_camera], sim.time)
+        assert step.command is not None
+        cmd = step.command
+        assert abs(cmd.v) <= 0.5 and abs(cmd.vy) <= 0.5 and abs(cmd.w) <= 1.5
+        sideways += abs(cmd.vy) > 1e-3  # holonomic: the Limiter lets vy through
+        if cmd.gripper is not None:
+            grips.append((sim.time, cmd.gripper))
+            if cmd.gripper == "close":
+                closed_at = min(closed_at, sim.time)
+    assert [g for _, g in grips][:1] == ["open"] and "close" in [g for _, g in grips]
+    assert sideways > 0
+    assert world.truth().held["robomaster"] is not None  # the box is in the gripper
