@@ -263,7 +263,10 @@ class MarkerTracker:
             if angle_between(R_meas, R_alt) > p.branch_min_angle:
                 e_best = max(m.reprojection_error_px, 1e-6)
                 e_alt = e_best / m.ambiguity
-                best_is_track = angle_between(tr.R, R_meas) <= angle_between(tr.R, R_alt)
+                sep = angle_between(R_meas, R_alt)
+                d_best, d_alt = angle_between(tr.R, R_meas), angle_between(tr.R, R_alt)
+                # the track names a branch only when clearly nearer one (not in between)
+                best_is_track = d_best <= d_alt or d_best - d_alt < 0.5 * sep
                 e_same, e_other = (e_best, e_alt) if best_is_track else (e_alt, e_best)
                 tr.branch_score = p.branch_memory * tr.branch_score + e_same**2 - e_other**2
                 if tr.branch_score > 0:  # the other branch explains recent frames better

@@ -98,8 +98,13 @@ def apriltag3() -> DetectFn | None:
 
 def time_interleaved(
     frames: list[np.ndarray], fns: dict[str, DetectFn], reps: int
-) -> dict[str, float]:
-    """Sum over frames of the median time per call (s), the calls rotated per repetition."""
+) -> tuple[dict[str, float], dict[str, float]]:
+    """(sum over frames of the median time per call (s), median paired ratio to "opencv").
+
+    The calls are rotated per repetition. The paired ratio divides each call's time by the
+    OpenCV call's on the same frame in the same repetition (back to back, so both saw the
+    same load on this shared machine).
+    """
     names = list(fns)
     times: dict[str, list[list[float]]] = {n: [[] for _ in frames] for n in names}
     for rep in range(reps):
@@ -109,7 +114,18 @@ def time_interleaved(
                 t0 = time.perf_counter()
                 fns[name](f)
                 times[name][i].append(time.perf_counter() - t0)
-    return {n: sum(statistics.median(t) for t in times[n]) for n in names}
+    total = {n: sum(statistics.median(t) for t in times[n]) for n in names}
+    # per frame the median paired ratio, weighted by OpenCV's time on that frame: a ratio of
+    # frame rates like total[n] / total["opencv"], but immune to load changing between calls
+    w = [statistics.median(t) for t in times["opencv"]]
+    paired = {
+        n: sum(
+            wi * statistics.median(a / b for a, b in zip(ta, tb, strict=True))
+            for wi, ta, tb in zip(w, times[n], times["opencv"], strict=True)
+        ) / sum(w)
+        for n in names
+    }  # fmt: skip
+    return total, paired
 
 
 def real_photos() -> dict[str, np.ndarray]:
@@ -148,14 +164,15 @@ def recall(fn: DetectFn, photos: dict[str, np.ndarray]) -> dict[str, Any]:
 
 def run(quick: bool, out: Path) -> SuiteOutput:
     cv2.setNumThreads(1)  # shared machine: one thread keeps the detectors comparable
-    reps = 7 if quick else 25
+    reps = 7 if quick else 41
     n = 3 if quick else 8
     notes: list[str] = []
     at3 = apriltag3()
     if at3 is None:
         notes.append("pupil-apriltags not installed: AprilTag 3 columns skipped")
     speed: dict[str, Any] = {}
-    table = Table("detect: time per frame (ms) and ratio to OpenCV default, one interleaved run",
+    table = Table("detect: median time per frame (ms); ratio to OpenCV default (paired "
+                  "calls), one interleaved run",
                   ["frames", "n", "ours", "OpenCV default", "AprilTag 3", "ours/OpenCV",
                    "AT3/OpenCV"])  # fmt: skip
     for label, dictionary in (("rendered 5X5_250", "DICT_5X5_250"),
@@ -164,9 +181,9 @@ def run(quick: bool, out: Path) -> SuiteOutput:
         fns: dict[str, DetectFn] = {"ours": ours(dictionary), "opencv": opencv_default(dictionary)}
         if at3 is not None and dictionary == "DICT_APRILTAG_36h11":
             fns["apriltag3"] = at3
-        t = time_interleaved(frames, fns, reps)
+        t, pr = time_interleaved(frames, fns, reps)
         detected = {k: sum(len(f(x)) > 0 for x in frames) / len(frames) for k, f in fns.items()}
-        speed[label] = _speed_entry(t, len(frames), detected)
+        speed[label] = _speed_entry(t, pr, len(frames), detected)
         _row(table, label, speed[label], len(frames))
     photos = real_photos()
     real: dict[str, Any] = {}
@@ -184,8 +201,8 @@ def run(quick: bool, out: Path) -> SuiteOutput:
                 k, f"{r['found']}/{r['known']}", r["false_ids"], r["duplicates"],
                 r["beyond_reference_union"],
             )  # fmt: skip
-        t = time_interleaved(list(photos.values()), fns, reps)
-        speed["real photos"] = _speed_entry(t, len(photos), None)
+        t, pr = time_interleaved(list(photos.values()), fns, reps)
+        speed["real photos"] = _speed_entry(t, pr, len(photos), None)
         _row(table, "real photos", speed["real photos"], len(photos))
     else:
         notes.append(f"real photos not found at {REAL_PHOTOS}: recall skipped")
@@ -201,12 +218,15 @@ def run(quick: bool, out: Path) -> SuiteOutput:
     return SuiteOutput(data, [table, rtable], figs, notes)
 
 
-def _speed_entry(t: dict[str, float], n: int, detected: dict[str, float] | None) -> dict[str, Any]:
+def _speed_entry(
+    t: dict[str, float], paired: dict[str, float], n: int, detected: dict[str, float] | None
+) -> dict[str, Any]:
     e: dict[str, Any] = {f"ms_per_frame_{k}": 1e3 * v / n for k, v in t.items()}
     e["frames"] = n
-    e["ratio_ours_opencv"] = t["ours"] / t["opencv"]
+    e["ratio_ours_opencv"] = paired["ours"]
+    e["ratio_of_medians_ours_opencv"] = t["ours"] / t["opencv"]
     if "apriltag3" in t:
-        e["ratio_apriltag3_opencv"] = t["apriltag3"] / t["opencv"]
+        e["ratio_apriltag3_opencv"] = paired["apriltag3"]
         e["fps_apriltag3"] = n / t["apriltag3"]
     e["fps_ours"] = n / t["ours"]
     e["fps_opencv"] = n / t["opencv"]

@@ -78,13 +78,21 @@ class ServoChase(ChaseBehavior):
         T_base_cam = m.T_base_marker @ inv(m.T_cam_marker)
         g = p.gain_scale
         if p.controller == "pbvs":
-            err = planar_error(T_base_cam, m.T_cam_marker, self._goal)
+            try:
+                err = planar_error(T_base_cam, m.T_cam_marker, self._goal)
+            except MarkerServoError:
+                return Command.stop()
             law = PbvsParams(k_rho=0.5 * g, k_alpha=1.5 * g, k_beta=-0.6 * g,
                              v_max=p.v_max, w_max=p.w_max, allow_reverse=False)  # fmt: skip
             return differential_command(err, law)
         s_star, z_star = desired_marker_features(m.size, self._ibvs_desired)
-        # λ = k_ang (1 1/s): the same nominal time constant as the P-law's heading loop
-        out, _ = marker_ibvs_command(m, s_star, z_star, T_base_cam, "differential", gain=1.0 * g)
+        try:
+            # λ = k_ang (1 1/s): the same nominal time constant as the P-law's heading loop
+            out, _ = marker_ibvs_command(
+                m, s_star, z_star, T_base_cam, "differential", gain=1.0 * g
+            )
+        except MarkerServoError:  # a corner behind the camera (a bad pose): hold still
+            return Command.stop()
         return Command(max(-p.v_max, min(p.v_max, out.v)), 0.0, max(-p.w_max, min(p.w_max, out.w)))
 
 

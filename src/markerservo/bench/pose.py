@@ -1,6 +1,7 @@
 """``bench pose``: pose error vs distance (0.3-4 m) and viewing angle (0-75°) for
-IPPE-square (ours, ``markerservo.pose.estimate_pose``), OpenCV's iterative PnP on the same
-corners, and AprilTag 3's own pose (pupil-apriltags, its own detection), on rendered
+IPPE-square (ours, ``markerservo.pose.estimate_pose``; also with the Detector's optional
+edge-fit corners, ``refine_edges=True``), OpenCV's iterative PnP on the same corners, and
+AprilTag 3's own pose (pupil-apriltags, its own detection), on rendered
 tag36h11 markers (0.1 m) with sensor noise (σ = 3 grey levels).
 
 Flips (the planar ambiguity): IPPE returns two solutions per frame; of these the one
@@ -53,6 +54,7 @@ def run(quick: bool, out: Path) -> SuiteOutput:
     n = 4 if quick else 30
     cam = robot_camera()
     det = Detector(DICT)
+    det_refined = Detector(DICT, refine_edges=True)  # our optional edge-fit corners
     at3 = None
     notes: list[str] = []
     try:
@@ -62,7 +64,7 @@ def run(quick: bool, out: Path) -> SuiteOutput:
     except ImportError:
         notes.append("pupil-apriltags not installed: AprilTag 3 pose skipped")
     fx = Effects(noise_sigma=3.0)
-    methods = ("ippe", "iterative", "apriltag3")
+    methods = ("ippe", "iterative", "apriltag3", "ippe_refined")
     cells: list[dict[str, Any]] = []
     for di, d in enumerate(dists):
         for ai, a in enumerate(angles):
@@ -101,6 +103,11 @@ def run(quick: bool, out: Path) -> SuiteOutput:
                         _add(err["ippe_tracked"], o.markers[0].T_cam_marker, T, mirror)
                 else:
                     trk.update(Observation(t, (), None, cam, np.eye(4)))
+                rdets = det_refined.detect(img)
+                if rdets:
+                    detected["ippe_refined"] += 1
+                    pr = estimate_pose(rdets[0], cam, SIZE)
+                    _add(err["ippe_refined"], pr.T_cam_marker, T, mirror)
                 if at3 is not None:
                     gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
                     r = at3.detect(gray, True, (cam.fx, cam.fy, cam.cx, cam.cy), SIZE)
@@ -151,7 +158,7 @@ def _add(
 
 def _summary(cells: list[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {}
-    for k in ("ippe", "iterative", "apriltag3", "ippe_tracked"):
+    for k in ("ippe", "iterative", "apriltag3", "ippe_tracked", "ippe_refined"):
         fl = [c[k]["flip_rate"] for c in cells if math.isfinite(c[k]["flip_rate"])]
         out[f"{k}_mean_flip_rate"] = float(np.mean(fl)) if fl else math.nan
         pe = [c[k]["median_position_error_m"] for c in cells]
@@ -162,13 +169,14 @@ def _summary(cells: list[dict[str, Any]]) -> dict[str, Any]:
 def _table(cells: list[dict[str, Any]], dists: list[float], angles: list[float]) -> Table:
     t = Table(
         "pose: median position error (mm) / flip rate, per distance and viewing angle",
-        ["d (m)", "angle (°)", "IPPE", "iterative PnP", "AprilTag 3", "IPPE flips",
-         "tracked flips", "AT3 flips"],
+        ["d (m)", "angle (°)", "IPPE", "IPPE edge-fit", "iterative PnP", "AprilTag 3",
+         "IPPE flips", "tracked flips", "AT3 flips"],
     )  # fmt: skip
     for c in cells:
         t.add(
             c["distance_m"], c["angle_deg"],
             1e3 * c["ippe"]["median_position_error_m"],
+            1e3 * c["ippe_refined"]["median_position_error_m"],
             1e3 * c["iterative"]["median_position_error_m"],
             1e3 * c["apriltag3"]["median_position_error_m"],
             c["ippe"]["flip_rate"], c["ippe_tracked"]["flip_rate"], c["apriltag3"]["flip_rate"],
@@ -186,12 +194,13 @@ def _grid(cells: list[dict[str, Any]], key: str, field: str, dists: list[float],
 
 def _plot(cells: list[dict[str, Any]], dists: list[float], angles: list[float], out: Path) -> str:
     fig, axes = new_figure(3, 1, (14.0, 3.8))
-    names = {"ippe": "IPPE-square (ours)", "iterative": "OpenCV iterative PnP",
-             "apriltag3": "AprilTag 3"}  # fmt: skip
-    for k, name in names.items():
+    names = {"ippe": "IPPE-square (ours)", "ippe_refined": "IPPE, edge-fit corners",
+             "iterative": "OpenCV iterative PnP", "apriltag3": "AprilTag 3"}  # fmt: skip
+    shown = [0, angles.index(45.0) if 45.0 in angles else len(angles) - 1]
+    for ci, (k, name) in enumerate(names.items()):
         g = _grid(cells, k, "median_position_error_m", dists, angles)
-        for j in (0, len(angles) - 1):
-            axes[0, 0].semilogy(dists, 1e3 * g[j], marker="o", ms=3,
+        for j, ls in zip(shown, ("-", "--"), strict=True):
+            axes[0, 0].semilogy(dists, 1e3 * g[j], ls, marker="o", ms=3, color=f"C{ci}",
                                 label=f"{name}, {angles[j]:g}°")  # fmt: skip
         o = _grid(cells, k, "median_orientation_error_deg", dists, angles)
         axes[0, 1].plot(angles, np.nanmedian(o, axis=1), marker="o", ms=3, label=name)
