@@ -94,6 +94,7 @@ def main() -> int:
     total = args.warmup + args.frames
     sent: dict[int, float] = {}  # stamp ns -> publish time (s, ROS clock)
     got: dict[int, float] = {}
+    twists: list[tuple[float, TwistStamped]] = []  # (arrival s, message)
     with (
         ros_domain() as env,
         NodeProcess("markerservo.ros.servo_node", servo_args, {**env, **env_extra}) as servo,
@@ -106,6 +107,7 @@ def main() -> int:
         def on_twist(msg: TwistStamped) -> None:
             now = clock.now().nanoseconds
             key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            twists.append((now * 1e-9, msg))
             if key in sent and key not in got:
                 got[key] = now * 1e-9
 
@@ -153,6 +155,18 @@ def main() -> int:
             tn.executor.spin_once(timeout_sec=0.01)
             if i[0] >= total and time.monotonic() > deadline - 8.0:
                 break  # everything published; what has not come back by now is lost
+        # Watchdog: the stream has stopped; how long until a zero Twist arrives?
+        t_last = sent[order[-1]] if order else 0.0
+
+        def zero_after() -> float | None:
+            for t, m in twists:
+                tw = m.twist
+                if t > t_last and tw.linear.x == tw.linear.y == tw.angular.z == 0.0:
+                    return t - t_last
+            return None
+
+        tn.spin_until(lambda: zero_after() is not None, 5.0)
+        watchdog_s = zero_after()
         measured = order[args.warmup :]
         lat = [(got[k] - sent[k]) * 1e3 for k in measured if k in got]
         lost = len(measured) - len(lat)
@@ -175,6 +189,8 @@ def main() -> int:
         f"  core     median {statistics.median(core):6.1f} ms   p99 {percentile(core, 99):6.1f} ms"
         "   (ServoCore.on_image in-process: detection, pose, behaviour, limits)"
     )
+    wd = "none within 5 s" if watchdog_s is None else f"{watchdog_s * 1e3:.0f} ms"
+    print(f"  watchdog: last image published -> zero Twist received: {wd} (image_timeout 500 ms)")
     print(
         f"  ratio latency / core (median): {statistics.median(lat) / statistics.median(core):.2f}"
     )
