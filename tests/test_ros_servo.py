@@ -130,3 +130,25 @@ def test_help_lists_parameters() -> None:
     assert r.returncode == 0
     for name in ("twist_stamped", "image_timeout", "max_image_age", "camera_pose", "behavior"):
         assert name in r.stdout
+    sim = subprocess.run(
+        [sys.executable, "-m", "markerservo.ros.sim_node", "--help"],
+        env=ros_env(),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert sim.returncode == 0 and "cmd_timeout" in sim.stdout and "publish_images" in sim.stdout
+
+
+def test_sim_cli_reports_an_unknown_scene_in_one_line() -> None:
+    r = subprocess.run(
+        [sys.executable, "-m", "markerservo", "ros", "sim", "--ros-args", "-p", "scene:=nowhere"],
+        env=ros_env(),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "nowhere" in r.stderr and "Traceback" not in r.stderr

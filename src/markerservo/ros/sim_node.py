@@ -119,9 +119,13 @@ class SimNode(Node):
         super().__init__(node_name, **kwargs)
         self.cfg = params.declare(self, SimConfig)
         self.world = World.from_scene(self.cfg.scene, seed=self.cfg.seed, realtime=False)
-        if self.cfg.robot:
+        main_camera = self.world.primary_camera
+        if self.cfg.robot and self.cfg.robot != self.world.controlled:
             self.world.robot(self.cfg.robot)  # an unknown name is a MarkerServoError
             self.world.controlled = self.cfg.robot
+            onboard = [n for n, c in self.world.cameras.items() if c.robot == self.cfg.robot]
+            main_camera = onboard[0] if onboard else main_camera
+        self.main_camera = main_camera  # published as camera/image_raw
         self.publish_images = self.cfg.publish_images
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.throttle = Throttle(5.0)
@@ -131,7 +135,7 @@ class SimNode(Node):
         self.pub_info: dict[str, Any] = {}
         self.info_msgs: dict[str, CameraInfo] = {}
         for name, cam in self.world.cameras.items():
-            base = "camera" if name == self.world.primary_camera else name
+            base = "camera" if name == self.main_camera else name
             self.pub_image[name] = self.create_publisher(Image, f"{base}/image_raw", sensor)
             self.pub_info[name] = self.create_publisher(CameraInfo, f"{base}/camera_info", sensor)
             self.info_msgs[name] = convert.model_to_camera_info(cam.model)
