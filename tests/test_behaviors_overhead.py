@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from markerservo.behaviors import OverheadNav, make_behavior
-from markerservo.behaviors.overhead_nav import distance_to_segment
+from markerservo.behaviors.overhead_nav import distance_to_segment, zoom_to_grid
 from markerservo.errors import MarkerServoError
 from markerservo.messages import Command, Observation
 from markerservo.sim.arenas import ArenaLayout, Box, wall_layout
@@ -69,7 +69,27 @@ def test_plans_on_the_first_frame_to_the_target_marker() -> None:
     assert cmd.v == 0.0 and 0 < abs(cmd.w) <= 2.84
     assert b.plan.length_m > np.hypot(*(end - [r.x, r.y]))  # around the boxes
     img = b.map_image()
-    assert img is not None and img.shape == (480, 640, 3)
+    assert img is not None and img.ndim == 3 and max(img.shape[:2]) == 960
+
+
+def test_map_zoom_keeps_floor_points_on_their_pixels() -> None:
+    world = default_world()
+    b = nav_for(world)
+    b.step(obs_of(world.step(Command.stop())))
+    arena = b.arena
+    assert arena is not None and arena.ground is not None
+    zoomed, plan = zoom_to_grid(arena, b.plan, 960)
+    assert max(zoomed.image.shape[:2]) == 960 and zoomed.grid is not None
+    # The red boxes' centres (top faces) look red in both images.
+    for box in world.scene.obstacles:
+        xy = np.array([box.center])
+        for a in (arena, zoomed):
+            u, v = np.round(arena.ground.ground_to_pixel(xy, a.camera, box.size[2])[0]).astype(int)
+            bgr = a.image[v, u].astype(int)
+            assert bgr[2] > 150 and bgr[0] < 90 and bgr[1] < 90, (box.name, bgr)
+    assert plan is not None and plan.ok
+    px = arena.ground.ground_to_pixel(plan.waypoints_ground, zoomed.camera)
+    assert np.allclose(plan.waypoints_px, px)
 
 
 @pytest.mark.parametrize(("hidden", "reason"), [(0, "robot marker 0"), (1, "target marker 1")])

@@ -33,7 +33,7 @@ def test_run_parks_on_the_target_and_writes_map_png(tmp_path: Path) -> None:
     files = {p.name for p in tmp_path.iterdir()}
     assert {"map.png", "video.mp4", "trajectory.png", "metrics.json", "events.jsonl"} <= files
     img = cv2.imread(str(tmp_path / "map.png"))
-    assert img is not None and img.shape == (480, 640, 3)
+    assert img is not None and img.ndim == 3 and max(img.shape[:2]) == 960
     events = [json.loads(x) for x in (tmp_path / "events.jsonl").read_text().splitlines()]
     assert [e["to"] for e in events if e["kind"] == "state"][-2:] == ["PARK", "DONE"]
 

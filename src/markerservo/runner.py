@@ -23,8 +23,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from markerservo.behaviors import Behavior, make_behavior
+from markerservo.camera import CameraModel
 from markerservo.control.limits import Limiter, RobotLimits, limits_for
 from markerservo.errors import MarkerServoError
 from markerservo.markers import Detector
@@ -76,12 +78,8 @@ def _perception_for(world: World, camera: str) -> Perception:
     cam = world.cameras[camera]
     if cam.T_base_cam is None:
         raise MarkerServoError(f"camera {camera!r} is not on the robot; pick an onboard camera")
-    markers = world.scene.markers
-    dictionaries = sorted({m.dictionary for m in markers}) or ["DICT_5X5_250"]
-    sizes = MarkerSizes(
-        default=markers[0].size if markers else 0.1, by_id={m.id: m.size for m in markers}
-    )
-    return Perception(cam.model, Detector(dictionaries), sizes, np.asarray(cam.T_base_cam))
+    detector, sizes = _detector_for(world)
+    return Perception(cam.model, detector, sizes, np.asarray(cam.T_base_cam))
 
 
 def _detector_for(world: World) -> tuple[Detector, MarkerSizes]:
@@ -109,7 +107,7 @@ def _behavior_camera(world: World, bhv: Behavior[Any]) -> str:
     return fixed[0]
 
 
-def _calibration(world: World, camera: str) -> tuple[Any, Any]:
+def _calibration(world: World, camera: str) -> tuple[CameraModel, NDArray[np.float64]]:
     """A fixed camera's (model, T_world_cam) as the scene file states them: what a user
     has in their calibration file, not a per-step truth."""
     spec = next(c for c in world.scene.cameras if c.name == camera)
@@ -184,11 +182,14 @@ def _geometry(world: World, rec: RunRecorder) -> None:
         # the printed face looks along the marker's +z axis
         n = T[:3, 2]
         markers.append((mid, float(T[0, 3]), float(T[1, 3]), math.atan2(n[1], n[0])))
-    obstacles = [
-        (b.center[0] - b.size[0] / 2, b.center[1] - b.size[1] / 2,
-         b.center[0] + b.size[0] / 2, b.center[1] + b.size[1] / 2)
-        for b in [*world.scene.obstacles, *world.scene.objects]
-    ]  # fmt: skip
+    obstacles = []
+    for b in [*world.scene.obstacles, *world.scene.objects]:
+        c, s = math.cos(b.yaw), math.sin(b.yaw)
+        hx, hy = b.size[0] / 2, b.size[1] / 2
+        obstacles.append([
+            (b.center[0] + c * u - s * v, b.center[1] + s * u + c * v)
+            for u, v in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy))
+        ])  # fmt: skip
     rec.set_scene_geometry(markers=markers, obstacles=obstacles)
 
 

@@ -203,6 +203,44 @@ def small_marker_parameters() -> Any:
     return p
 
 
+def zoom_to_grid(
+    arena: ArenaMap, plan: PlanResult | None, max_side: int = 960, pad_px: int = 24
+) -> tuple[ArenaMap, PlanResult | None]:
+    """The map cut to its grid (plus ``pad_px``) and enlarged to at most ``max_side``: the
+    view image is cropped and resized, its pinhole camera shifted and scaled to match, and
+    the plan's view pixels re-projected, so ``draw_map`` draws crisp at the new scale."""
+    import cv2
+
+    if arena.grid is None or arena.ground is None:
+        return arena, plan
+    lattice = arena.grid.corner_lattice_px().reshape(-1, 2)
+    lattice = lattice[np.all(np.isfinite(lattice), axis=1)]
+    if len(lattice) == 0:
+        return arena, plan
+    h, w = arena.image.shape[:2]
+    u0, v0 = (max(0, int(np.floor(lattice[:, i].min())) - pad_px) for i in (0, 1))
+    u1 = min(w, int(np.ceil(lattice[:, 0].max())) + pad_px + 1)
+    v1 = min(h, int(np.ceil(lattice[:, 1].max())) + pad_px + 1)
+    scale = max_side / max(u1 - u0, v1 - v0)
+    if scale <= 1.0 or u1 <= u0 or v1 <= v0:
+        return arena, plan
+    size = (round((u1 - u0) * scale), round((v1 - v0) * scale))
+    image = np.asarray(
+        cv2.resize(arena.image[v0:v1, u0:u1], size, interpolation=cv2.INTER_LINEAR), np.uint8
+    )
+    K = arena.camera.K.copy()
+    # Pixel centres are integers: u' = s (u - u0 + 0.5) - 0.5, as cv2.resize maps them.
+    K[0, :] *= scale
+    K[1, :] *= scale
+    K[0, 2] = scale * (arena.camera.K[0, 2] - u0 + 0.5) - 0.5
+    K[1, 2] = scale * (arena.camera.K[1, 2] - v0 + 0.5) - 0.5
+    cam = CameraModel(K, np.zeros(5), size[0], size[1], "plumb_bob", arena.camera.name)
+    zoomed = replace(arena, image=image, camera=cam, grid=replace(arena.grid, camera=cam))
+    if plan is not None and plan.ok:
+        plan = replace(plan, waypoints_px=arena.ground.ground_to_pixel(plan.waypoints_ground, cam))
+    return zoomed, plan
+
+
 def distance_to_segment(p: NDArray[Any], a: NDArray[Any], b: NDArray[Any]) -> float:
     """Euclidean distance from point ``p`` to the segment a-b (all 2-D)."""
     ab = np.asarray(b, float) - np.asarray(a, float)
@@ -268,6 +306,7 @@ class OverheadNav(Behavior[OverheadNavParams]):
         self.arena: ArenaMap | None = None
         self.plan: PlanResult | None = None
         self.first_plan: PlanResult | None = None
+        self.first_arena: ArenaMap | None = None
         self.first_path: NDArray[np.float64] | None = None  # its polyline from the robot
         self.replans = 0
         self._follower: WaypointFollower | None = None
@@ -346,11 +385,20 @@ class OverheadNav(Behavior[OverheadNavParams]):
             "waypoints": len(self.first_plan.waypoints_ground) if self.first_plan else 0,
         }
 
-    def map_image(self) -> NDArray[np.uint8] | None:
-        """``map.png``: the last map with its plan and the driven path (None before a map)."""
-        if self.arena is None:
+    def map_image(self, max_side: int = 960) -> NDArray[np.uint8] | None:
+        """``map.png``: the map the first plan was made on, that plan and the driven path
+        (or, when no plan was ever made, the last map and why). The arena is cut out of
+        the view and enlarged to ``max_side`` pixels at most (the overhead fish-eye shows
+        it ~250 px wide at 640x480). None before a map."""
+        plan: PlanResult | None
+        if self.first_arena is not None and self.first_plan is not None:
+            arena, plan = self.first_arena, self.first_plan
+        elif self.arena is not None:
+            arena, plan = self.arena, self.plan
+        else:
             return None
-        return draw_map(self.arena, self.plan, self.driven_path)
+        arena, plan = zoom_to_grid(arena, plan, max_side)
+        return draw_map(arena, plan, self.driven_path)
 
     def draw_overlay(self, image_bgr: NDArray[Any]) -> NDArray[np.uint8]:
         """The planned way points on the raw camera frame (for the run video)."""
@@ -440,6 +488,7 @@ class OverheadNav(Behavior[OverheadNavParams]):
         self._plan_start = robot.xy.copy()
         if self.first_plan is None:
             self.first_plan = result
+            self.first_arena = arena
             self.first_path = np.vstack([robot.xy[None, :], result.waypoints_ground])
         self._follower = WaypointFollower(
             [(float(x), float(y)) for x, y in result.waypoints_ground],
