@@ -115,6 +115,7 @@ def _run_servo(args: list[str]) -> subprocess.CompletedProcess[str]:
     [
         (["dance"], "unknown behaviour 'dance'"),
         (["chase", "--ros-args", "-p", "behavior_params.d_desired:=abc"], "d_desired"),
+        (["chase", "--ros-args", "-p", "behavior_params.bogus:=1"], "no parameter(s) bogus"),
         (["chase", "--ros-args", "-p", "robot_type:=segway"], "robot type 'segway'"),
         (["chase", "--ros-args", "-p", "image_timeout:=0.0"], "image_timeout must be > 0"),
     ],

@@ -132,11 +132,13 @@ def load_params_file(path: str | Path, node_name: str) -> dict[str, Any]:
     return out
 
 
-def declare(node: Any, cls: type[C]) -> C:
+def declare(node: Any, cls: type[C], other_prefixes: Sequence[str] = ()) -> C:
     """Declare every field of ``cls`` on an rclpy node and read the values back.
 
     Values come from ``-p``/``--params-file`` overrides when given; a value of the wrong
-    type is reported as a MarkerServoError naming the parameter.
+    type is reported as a MarkerServoError naming the parameter. Overrides under
+    ``other_prefixes`` (``"behavior_params"`` for ``behavior_params.x``) are declared by
+    the caller and not reported as unknown.
     """
     from rcl_interfaces.msg import ParameterDescriptor, ParameterType
     from rclpy.exceptions import (
@@ -176,7 +178,7 @@ def declare(node: Any, cls: type[C]) -> C:
         elif kind == "array":
             value = list(value)
         values[f.name] = value
-    _warn_unknown_overrides(node, cls)
+    _warn_unknown_overrides(node, cls, other_prefixes)
     return from_mapping(cls, values)
 
 
@@ -184,15 +186,14 @@ def declare(node: Any, cls: type[C]) -> C:
 _BUILTIN_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service", "qos_overrides"})
 
 
-def _warn_unknown_overrides(node: Any, cls: type[Any]) -> None:
+def _warn_unknown_overrides(node: Any, cls: type[Any], other_prefixes: Sequence[str] = ()) -> None:
     """rclpy silently ignores overrides nobody declares; say so, as a typo is likely."""
     overrides = getattr(node, "_parameter_overrides", None)  # rclpy keeps them here
     if not isinstance(overrides, dict):
         return
     known = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(
-        n for n in overrides if n not in known and n.split(".")[0] not in _BUILTIN_PARAMETERS
-    )
+    skip = _BUILTIN_PARAMETERS | set(other_prefixes)
+    unknown = sorted(n for n in overrides if n not in known and n.split(".")[0] not in skip)
     if unknown:
         node.get_logger().warning(
             f"ignoring unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"

@@ -65,7 +65,7 @@ class ServoNode(Node):
 
     def __init__(self, node_name: str = NODE_NAME, **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        self.cfg = params.declare(self, ServoConfig)
+        self.cfg = params.declare(self, ServoConfig, other_prefixes=(BEHAVIOR_PREFIX,))
         self.behavior_params = self._declare_behavior_params(self.cfg.behavior)
         now = self._now()
         self.core = ServoCore(self.cfg, self.behavior_params, start=now)
@@ -114,8 +114,16 @@ class ServoNode(Node):
             )
         bhv = make_behavior(name)
         hints = typing.get_type_hints(type(bhv.params))
+        defaults = behavior_param_defaults(name)
+        overrides = getattr(self, "_parameter_overrides", {})  # where rclpy keeps -p / YAML
+        given = {n.split(".", 1)[1] for n in overrides if n.startswith(BEHAVIOR_PREFIX + ".")}
+        if unknown := sorted(given - set(defaults)):
+            raise MarkerServoError(
+                f"behaviour {bhv.name!r} has no parameter(s) {', '.join(unknown)} "
+                f"(given as {BEHAVIOR_PREFIX}.<name>); valid: {', '.join(sorted(defaults))}"
+            )
         out: dict[str, Any] = {}
-        for key, default in behavior_param_defaults(name).items():
+        for key, default in defaults.items():
             desc = ParameterDescriptor(
                 name=f"{BEHAVIOR_PREFIX}.{key}",
                 description=f"{bhv.name} parameter, {hints.get(key)} (default {default!r})",
