@@ -24,7 +24,7 @@ from markerservo.pose import angle_between
 pytestmark = [pytest.mark.ros, requires_ros]
 
 NODE = "markerservo.ros.detector_node"
-WAIT = 15.0  # s; discovery plus the node's start-up, each wait bounded
+WAIT = 60.0  # s; discovery plus the node's start-up (slow on a loaded 2-core machine); loops end as soon as ready
 ARUCO = Placed("DICT_5X5_250", 7, 0.10, pose_facing(0.10, -0.05, 0.8, yaw=0.3))
 APRIL = Placed("DICT_APRILTAG_36h11", 3, 0.05, pose_facing(-0.15, 0.06, 0.6, pitch=-0.2))
 FRAME = "front_camera_optical_frame"
