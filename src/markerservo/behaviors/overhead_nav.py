@@ -23,16 +23,18 @@ map). A robot or target marker not visible -> hold still and wait; after
 
 Differences from the seed, on purpose:
 
-* metric floor cells (``cell_m`` = 5 cm) by default: the seed's 40 px image cells are
-  ~0.33 m on the floor at 640x480 and 2 m, too coarse for a 2 x 1.5 m arena (``cell_m=0``
-  gives the seed's ``cell_px`` image grid back);
-* ``margin`` 0.08 m beyond the robot's 0.105 m radius: the seed's rules let the robot cut a
-  corner by up to the 0.045 m reach tolerance and drift ``corridor_m`` off its line, and a
-  path through 5 cm cells keeps only ~3.5 cm less than the inflation from an obstacle;
+* metric floor cells (``cell_m`` = 2.5 cm) by default: the seed's 40 px image cells are
+  ~0.33 m on the floor at 640x480 and 2 m, too coarse for a 2 x 1.5 m arena; a straight
+  leg through free cells keeps only the inflation less half a cell diagonal from an
+  obstacle (1.8 cm at 2.5 cm, 3.5 cm at 5 cm), and the seed's rules add up to
+  ``corridor_m`` of drift (``cell_m=0`` gives the seed's ``cell_px`` image grid back);
 * ``park_tolerance`` 2 deg (the seed stops at 5 deg): the stop is decided on the *measured*
   heading error, and the marker headings of a 640x480 fish-eye at 2 m carry 1-3 deg of
-  bias, so stopping at 5 deg measured would leave the true error above 5 deg about half the
-  time. The acceptance stays the seed's 5 deg.
+  bias; stopping at 5 deg measured left the true error above 5 deg in 14 of 30 random
+  arenas, at 2 deg in none (``tests/test_sim_overhead_arenas.py``). The acceptance stays
+  the seed's 5 deg;
+* markers are found on the raw frame (see ``_locate``) with parameters for small markers
+  (``small_marker_parameters``), and the robot's marker in a window around its last place.
 
 The behaviour is pure: it reads ``Observation.image`` (the overhead frame) and the camera
 calibration given at set-up (intrinsics, and extrinsics ``T_world_cam`` when known; without
@@ -89,9 +91,9 @@ class OverheadNavParams:
     ``robot_radius`` + ``margin``, ``bounds`` (x0, y0, x1, y1) of the arena in the floor
     frame (the world's when extrinsics are given, else the target marker's; default: the
     simulated seed arena, 2 x 1.5 m around the origin; none: all the camera sees), ``hsv``
-    obstacle colour
-    ('h=170-10,s=100-255,v=60-255'; empty: red). Controller: the seed's k_alpha, k_p and
-    thresholds (radians, metres); ``park_tolerance`` see the module docstring.
+    obstacle colour ('h=170-10,s=100-255,v=60-255'; empty: red). Controller: the seed's
+    k_alpha, k_p and thresholds (radians, metres); ``park_tolerance`` see the module
+    docstring.
     Re-planning and failures: see the module docstring (seconds, metres, cells).
     """
 
