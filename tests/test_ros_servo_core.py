@@ -217,3 +217,23 @@ def test_servo_core_drives_the_robomaster_to_grasp_a_box() -> None:
     assert [g for _, g in grips][:1] == ["open"] and "close" in [g for _, g in grips]
     assert sideways > 0
     assert world.truth().held["robomaster"] is not None  # the box is in the gripper
+
+
+def test_the_servo_yaml_in_docs_is_valid() -> None:
+    """docs/ros.md's servo params example: every key is a parameter of the node or chase."""
+    import re
+    from pathlib import Path
+
+    import yaml
+
+    from markerservo.behaviors import make_behavior
+    from markerservo.ros.params import from_mapping
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "ros.md").read_text()
+    blocks = re.findall(r"```yaml\n(/\*\*/markerservo_servo:.*?)```", text, re.S)
+    assert blocks, "no servo params example in docs/ros.md"
+    params = dict(yaml.safe_load(blocks[0])["/**/markerservo_servo"]["ros__parameters"])
+    behavior = params.pop("behavior_params", {})
+    cfg = from_mapping(ServoConfig, params)
+    assert cfg.twist_stamped
+    make_behavior(cfg.behavior, **behavior)  # raises on an unknown or bad parameter
