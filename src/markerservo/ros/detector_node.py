@@ -18,9 +18,7 @@ from markerservo.errors import MarkerServoError
 from markerservo.ros._rclpy import missing_ros_error, optional_module
 
 try:
-    import rclpy
     from geometry_msgs.msg import PoseArray, PoseStamped
-    from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
     from sensor_msgs.msg import CameraInfo, CompressedImage, Image
     from std_msgs.msg import String
@@ -28,7 +26,7 @@ try:
 except ImportError as _exc:  # pragma: no cover - only without the ros extra
     raise missing_ros_error(_exc) from _exc
 
-from markerservo.ros import convert, params, qos
+from markerservo.ros import convert, entry, params, qos
 from markerservo.ros.detector_core import DetectorConfig, DetectorCore, DetectorOutput
 from markerservo.ros.diagnostics import FrameStats, diagnostic_array
 from markerservo.ros.throttle import Throttle
@@ -197,46 +195,25 @@ class DetectorNode(Node):
 def run(argv: Sequence[str] | None = None, params_file: str | None = None) -> int:
     """Init rclpy with ``argv`` (ROS arguments), spin the detector until Ctrl-C."""
     args = params.ros_args(list(sys.argv[1:] if argv is None else argv), params_file)
-    rclpy.init(args=["markerservo_detector", *args])
-    node = None
-    try:
-        node = DetectorNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return entry.spin_node(NODE_NAME, args, DetectorNode)
 
 
 def usage() -> str:
     """``--help`` text: how to run and every parameter with its default."""
-    rows = params.help_table(DetectorConfig)
-    width = max(len(r[0]) for r in rows)
-    lines = [
-        "usage: python -m markerservo.ros.detector_node [--params-file F] [--ros-args ...]",
-        "",
-        f"ROS 2 node {NODE_NAME}; parameters (-p name:=value or a params YAML under",
-        f"'/**/{NODE_NAME}: ros__parameters:'):",
-    ]
-    lines += [f"  {n:<{width}}  {t:<8} {d:<22} {h}" for n, t, d, h in rows]
-    return "\n".join(lines)
+    return entry.usage_text(
+        DetectorConfig,
+        NODE_NAME,
+        "python -m markerservo.ros.detector_node [--params-file F] [--ros-args ...]",
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m markerservo.ros.detector_node``: a user error is one line and exit 1."""
-    args = list(sys.argv[1:] if argv is None else argv)
-    head = args[: args.index("--ros-args")] if "--ros-args" in args else args
-    if "-h" in head or "--help" in head:
+    args, _head, wants_help = entry.split_help(argv)
+    if wants_help:
         print(usage())
         return 0
-    try:
-        return run(args)
-    except MarkerServoError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+    return entry.run_main(lambda: run(args))
 
 
 if __name__ == "__main__":

@@ -39,7 +39,7 @@ except ImportError as _exc:  # pragma: no cover - only without the ros extra
 
 from markerservo.behaviors import BEHAVIORS, make_behavior
 from markerservo.messages import Command
-from markerservo.ros import convert, params, qos
+from markerservo.ros import convert, entry, params, qos
 from markerservo.ros.servo_core import ServoConfig, ServoCore, ServoStep
 from markerservo.ros.throttle import Throttle
 from markerservo.ros.transport import use_large_image_profile
@@ -278,37 +278,24 @@ def run(
 
 
 def usage() -> str:
-    rows = params.help_table(ServoConfig)
-    width = max(len(r[0]) for r in rows)
-    lines = [
-        "usage: python -m markerservo.ros.servo_node BEHAVIOUR [--params-file F] [--ros-args ...]",
-        "",
-        f"BEHAVIOUR: {', '.join(sorted(BEHAVIORS))}",
-        f"ROS 2 node {NODE_NAME}; parameters (-p name:=value or a params YAML under",
-        f"'/**/{NODE_NAME}: ros__parameters:'):",
-    ]
-    lines += [f"  {n:<{width}}  {t:<8} {d:<30} {h}" for n, t, d, h in rows]
-    lines.append(f"behaviour parameters: {BEHAVIOR_PREFIX}.<name> (e.g. -p {BEHAVIOR_PREFIX}.")
-    lines.append("d_desired:=0.3, or nested under behavior_params: in the YAML); for the chosen")
-    lines.append("behaviour `ros2 param list` shows them with their defaults")
-    return "\n".join(lines)
+    return entry.usage_text(
+        ServoConfig,
+        NODE_NAME,
+        "python -m markerservo.ros.servo_node BEHAVIOUR [--params-file F] [--ros-args ...]",
+        extra=[f"BEHAVIOUR: {', '.join(sorted(BEHAVIORS))}"],
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m markerservo.ros.servo_node [BEHAVIOUR] ...``: user errors are one line."""
-    args = list(sys.argv[1:] if argv is None else argv)
-    head = args[: args.index("--ros-args")] if "--ros-args" in args else args
-    if "-h" in head or "--help" in head:
+    args, head, wants_help = entry.split_help(argv)
+    if wants_help:
         print(usage())
         return 0
     behavior = None
     if head and not head[0].startswith("-"):
         behavior = args.pop(0)
-    try:
-        return run(args, behavior=behavior)
-    except MarkerServoError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+    return entry.run_main(lambda: run(args, behavior=behavior))
 
 
 if __name__ == "__main__":

@@ -27,11 +27,9 @@ from markerservo.errors import MarkerServoError
 from markerservo.ros._rclpy import missing_ros_error
 
 try:
-    import rclpy
     from geometry_msgs.msg import Twist, TwistStamped
     from nav_msgs.msg import Odometry as OdometryMsg
     from rcl_interfaces.msg import SetParametersResult
-    from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
     from sensor_msgs.msg import CameraInfo, Image
     from std_msgs.msg import String
@@ -40,7 +38,7 @@ except ImportError as _exc:  # pragma: no cover - only without the ros extra
 
 from markerservo.messages import Command, GripperAction, Odometry
 from markerservo.pose import rot_z, se3
-from markerservo.ros import convert, params, qos
+from markerservo.ros import convert, entry, params, qos
 from markerservo.ros.throttle import Throttle
 from markerservo.ros.transport import use_large_image_profile
 from markerservo.sim.world import World
@@ -233,44 +231,23 @@ def run(argv: Sequence[str] | None = None, params_file: str | None = None) -> in
     """Init rclpy with ``argv`` (ROS arguments), spin the simulator until Ctrl-C."""
     args = params.ros_args(list(sys.argv[1:] if argv is None else argv), params_file)
     use_large_image_profile()  # before rclpy.init creates the DDS participant
-    rclpy.init(args=[NODE_NAME, *args])
-    node = None
-    try:
-        node = SimNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return entry.spin_node(NODE_NAME, args, SimNode)
 
 
 def usage() -> str:
-    rows = params.help_table(SimConfig)
-    width = max(len(r[0]) for r in rows)
-    lines = [
-        "usage: python -m markerservo.ros.sim_node [--params-file F] [--ros-args ...]",
-        "",
-        f"ROS 2 node {NODE_NAME}; parameters (-p name:=value or a params YAML under",
-        f"'/**/{NODE_NAME}: ros__parameters:'):",
-    ]
-    lines += [f"  {n:<{width}}  {t:<8} {d:<14} {h}" for n, t, d, h in rows]
-    return "\n".join(lines)
+    return entry.usage_text(
+        SimConfig,
+        NODE_NAME,
+        "python -m markerservo.ros.sim_node [--params-file F] [--ros-args ...]",
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = list(sys.argv[1:] if argv is None else argv)
-    head = args[: args.index("--ros-args")] if "--ros-args" in args else args
-    if "-h" in head or "--help" in head:
+    args, _head, wants_help = entry.split_help(argv)
+    if wants_help:
         print(usage())
         return 0
-    try:
-        return run(args)
-    except MarkerServoError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+    return entry.run_main(lambda: run(args))
 
 
 if __name__ == "__main__":
