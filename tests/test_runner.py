@@ -58,3 +58,35 @@ def test_bad_duration_is_a_clear_error() -> None:
 
     with pytest.raises(MarkerServoError, match="duration"):
         run(RunConfig(duration=math.nan, out_dir=None))
+
+
+def test_record_writes_ros2_mcap_and_the_tracker_runs(tmp_path: Path) -> None:
+    from rosbags.highlevel import AnyReader
+
+    bag = tmp_path / "run.mcap"
+    result = run(
+        RunConfig("chase", "chase", seed=2, duration=2.0, out_dir=None, record=bag, tracker=True)
+    )
+    assert result.metrics["camera_frames"] == 60
+    assert result.metrics["seen_after_first_sight"] > 0.9  # the tracker passes markers on
+    with AnyReader([bag]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        types = {c.topic: c.msgtype for c in reader.connections}
+    assert counts["/front/image_raw"] == 60
+    assert types["/front/image_raw"] == "sensor_msgs/msg/Image"
+    assert types["/cmd_vel"] == "geometry_msgs/msg/Twist"
+    assert counts["/markers/poses"] == 60
+
+
+def test_view_without_a_display_is_one_clear_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from markerservo.cli import main
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    code = main(["sim", "chase", "--view", "--out", str(tmp_path), "--duration", "1"])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "needs a display" in err and "Traceback" not in err
+    assert not (tmp_path / "events.jsonl").exists()

@@ -15,6 +15,7 @@ calibration file -- and the frame itself in ``Observation.image`` when it sets
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from collections.abc import Callable, Mapping
@@ -36,6 +37,7 @@ from markerservo.pose import MarkerSizes, inv, rot_z, se3, wrap_angle, yaw_of
 from markerservo.report.overlay import annotate
 from markerservo.report.recorder import RunRecorder
 from markerservo.sim.world import Footprint, Truth, World
+from markerservo.tracking import MarkerTracker
 
 # The seed-000 stop thresholds the true final errors are judged against.
 DISTANCE_TOLERANCE_M = 0.05
@@ -58,6 +60,52 @@ class RunConfig:
     # End the run once the behaviour has held a goal state this long (None: run the full
     # duration, e.g. to watch a moving marker being followed).
     settle_s: float | None = 2.0
+    tracker: bool = False  # smooth poses, reject ID glitches and flips (markerservo.tracking)
+    view: bool = False  # live window (needs a display)
+    record: Path | None = None  # also write images, poses and commands as ROS 2 MCAP
+
+
+class _Taps:
+    """The optional outputs beside the recorder: the live window and the MCAP recording."""
+
+    def __init__(self, config: RunConfig, title: str, camera: str) -> None:
+        self.camera = camera
+        self.live: Any = None
+        self.mcap: Any = None
+        if config.view:
+            from markerservo.report.live import LiveView
+
+            self.live = LiveView(title)
+        if config.record is not None:
+            from markerservo.ros.record import McapRecorder
+
+            self.mcap = McapRecorder(config.record)
+
+    @property
+    def wants_frames(self) -> bool:
+        return self.live is not None or self.mcap is not None
+
+    def step(self, t: float, image: NDArray[Any] | None, annotated: NDArray[Any] | None,
+             poses: list[NDArray[Any]], cmd: Command, state: str,
+             telemetry: Mapping[str, float]) -> None:  # fmt: skip
+        if self.live is not None:
+            self.live.update(
+                t, annotated, telemetry.get("distance_error_m", math.nan),
+                telemetry.get("heading_error_rad", math.nan), state,
+            )  # fmt: skip
+        if self.mcap is not None:
+            frame = f"{self.camera}_optical_frame"
+            if image is not None:
+                self.mcap.image(t, f"/{self.camera}/image_raw", image, frame)
+                self.mcap.poses(t, "/markers/poses", frame, poses)
+            self.mcap.twist(t, "/cmd_vel", cmd)
+            self.mcap.string(t, "/servo/state", json.dumps({"state": state, **telemetry}))
+
+    def close(self) -> None:
+        if self.live is not None:
+            self.live.close()
+        if self.mcap is not None:
+            self.mcap.close()
 
 
 GOAL_STATES = frozenset({"STOPPED", "DONE"})
@@ -228,6 +276,9 @@ def run(
     robot_type = world.robot(world.controlled).spec.type
     limiter = Limiter(limits_for(robot_type))
     d_desired = float(getattr(bhv.params, "d_desired", 0.0) or 0.0)
+    tracker = MarkerTracker() if config.tracker and not fixed else None
+    # before the recorder: a window that cannot open must not leave a half run directory
+    taps = _Taps(config, f"markerservo {bhv.name} in {config.scene}", camera_name)
     rec = None
     if config.out_dir is not None:
         rec = RunRecorder(
@@ -263,12 +314,15 @@ def run(
             sim = world.step(cmd)
             image = sim.images.get(camera_name)
             percept = None
-            if image is not None and (not fixed or (rec is not None and config.video)):
+            drawn = (rec is not None and config.video) or taps.wants_frames
+            if image is not None and (not fixed or drawn):
                 percept = perception.perceive(
                     image, sim.stamps.get(camera_name, sim.time), sim.odometry
                 )
             if percept is not None and not fixed:
                 obs = percept.observation
+                if tracker is not None:
+                    obs = tracker.update(obs)
             else:
                 obs = Observation(
                     t=sim.time, odometry=sim.odometry, camera=perception.camera,
@@ -304,15 +358,21 @@ def run(
                     detected=seen, robot_pose=(r.x, r.y, r.theta),
                     odometry_pose=odo,
                 )  # fmt: skip
-                if percept is not None and image is not None and config.video:
-                    tid = tel.get("target_id", math.nan)
-                    overlay = getattr(bhv, "draw_overlay", None)
-                    frame = overlay(image) if callable(overlay) else image
-                    rec.frame(sim.time, annotate(
-                        frame, percept.detections, percept.poses, perception.camera,
-                        state=bhv.state, command=cmd, telemetry=tel, t=sim.time,
-                        highlight=int(tid) if math.isfinite(tid) else None,
-                    ))  # fmt: skip
+            annotated = None
+            if percept is not None and image is not None and drawn:
+                tid = tel.get("target_id", math.nan)
+                overlay = getattr(bhv, "draw_overlay", None)
+                frame = overlay(image) if callable(overlay) else image
+                annotated = annotate(
+                    frame, percept.detections, percept.poses, perception.camera,
+                    state=bhv.state, command=cmd, telemetry=tel, t=sim.time,
+                    highlight=int(tid) if math.isfinite(tid) else None,
+                )  # fmt: skip
+                if rec is not None and config.video:
+                    rec.frame(sim.time, annotated)
+            if taps.wants_frames:
+                poses = [p.T_cam_marker for p in percept.poses] if percept is not None else []
+                taps.step(sim.time, image, annotated, poses, cmd, bhv.state, tel)
             if progress is not None:
                 progress(sim.time, bhv.state)
     except KeyboardInterrupt:
@@ -320,6 +380,7 @@ def run(
     finally:
         # The robot is never left moving: one zero command closes every run.
         world.step(Command.stop())
+        taps.close()
     tel = bhv.telemetry()
     tid = tel.get("target_id", math.nan)
     if fixed:

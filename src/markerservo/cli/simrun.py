@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from markerservo.errors import MarkerServoError
+
+if TYPE_CHECKING:
+    from markerservo.runner import RunConfig
 
 console = Console(stderr=True, highlight=False)
 
@@ -35,30 +38,11 @@ def parse_params(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
-def run_and_report(
-    behavior: str,
-    scene: str | None,
-    seed: int,
-    duration: float,
-    out: Path,
-    video: bool,
-    realtime: bool,
-    params: dict[str, Any],
-    full_duration: bool,
-) -> dict[str, Any]:
-    from markerservo.runner import RunConfig, run
+def run_and_report(cfg: RunConfig) -> dict[str, Any]:
+    """Run with a progress bar, then print the verdict, the key numbers and the files."""
+    from markerservo.runner import run
 
-    cfg = RunConfig(
-        behavior=behavior,
-        scene=scene or DEFAULT_SCENES.get(behavior, "chase"),
-        seed=seed,
-        duration=duration,
-        out_dir=out,
-        video=video,
-        realtime=realtime,
-        params=params,
-        settle_s=None if full_duration else 2.0,
-    )
+    duration = cfg.duration
     columns = (
         TextColumn("[bold]{task.description}"),
         BarColumn(),
@@ -67,7 +51,7 @@ def run_and_report(
         TimeElapsedColumn(),
     )
     with Progress(*columns, console=console, transient=False) as bar:
-        task = bar.add_task(f"{behavior} in {cfg.scene}", total=duration, state="")
+        task = bar.add_task(f"{cfg.behavior} in {cfg.scene}", total=duration, state="")
         result = run(cfg, progress=lambda t, s: bar.update(task, completed=t, state=s))
         bar.update(task, completed=min(duration, result.metrics.get("sim_time_s", duration)))
     m = result.metrics
@@ -88,7 +72,7 @@ def run_and_report(
             f"path planned {planned:.2f} m, driven {m.get('driven_path_length_m') or 0.0:.2f} m,"
             f" {m.get('replans', 0)} re-plans, {m.get('collisions', 0)} collisions"
         )
-    console.print(f"run directory: {out}/ ({', '.join(m.get('files', []))})")
+    console.print(f"run directory: {cfg.out_dir}/ ({', '.join(m.get('files', []))})")
     return m
 
 
@@ -117,12 +101,34 @@ def _make_command(behavior: str) -> Any:
         json_out: Annotated[
             bool, typer.Option("--json", help="Print metrics.json to stdout.")
         ] = False,
+        view: Annotated[
+            bool,
+            typer.Option("--view", help="Show the live feed and error plots (needs a display)."),
+        ] = False,
+        record: Annotated[
+            Path | None, typer.Option(help="Also record images, poses, commands as ROS 2 MCAP.")
+        ] = None,
+        tracker: Annotated[
+            bool, typer.Option(help="Smooth poses; reject ID glitches and pose flips.")
+        ] = False,
     ) -> None:
-        target = out or Path("runs") / behavior
-        m = run_and_report(
-            behavior, scene, seed, duration, target, not no_video, realtime,
-            parse_params(param), full_duration,
-        )  # fmt: skip
+        from markerservo.runner import RunConfig
+
+        cfg = RunConfig(
+            behavior=behavior,
+            scene=scene or DEFAULT_SCENES.get(behavior, "chase"),
+            seed=seed,
+            duration=duration,
+            out_dir=out or Path("runs") / behavior,
+            video=not no_video,
+            realtime=realtime,
+            params=parse_params(param),
+            settle_s=None if full_duration else 2.0,
+            tracker=tracker,
+            view=view,
+            record=record,
+        )
+        m = run_and_report(cfg)
         if json_out:
             typer.echo(json.dumps(m, indent=2))
         if not m.get("success"):
@@ -141,8 +147,15 @@ def register(sim_app: typer.Typer, root: typer.Typer) -> None:
     def demo(
         no_video: Annotated[bool, typer.Option("--no-video", help="Skip video.mp4.")] = False,
         seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+        view: Annotated[
+            bool, typer.Option("--view", help="Show the live feed (needs a display).")
+        ] = False,
     ) -> None:
         """The main job: a simulated TurtleBot3 finds and chases a marker (runs/demo/)."""
-        m = run_and_report("chase", "chase", seed, 60.0, DEMO_DIR, not no_video, False, {}, False)
+        from markerservo.runner import RunConfig
+
+        cfg = RunConfig("chase", "chase", seed=seed, duration=60.0, out_dir=DEMO_DIR,
+                        video=not no_video, view=view)  # fmt: skip
+        m = run_and_report(cfg)
         if not m.get("success"):
             raise typer.Exit(2)
