@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from markerservo.camera import CameraModel
-from markerservo.markers import Detection
+from markerservo.markers import Detection, to_8bit
 from markerservo.pose import MarkerPose
 
 GREEN = (0, 200, 0)
@@ -26,7 +26,7 @@ def as_bgr(image: NDArray[Any]) -> NDArray[np.uint8]:
     """A writable 3-channel uint8 copy to draw on."""
     img = np.asarray(image)
     if img.dtype == np.uint16:
-        img = (img >> 8).astype(np.uint8)
+        img = to_8bit(img)
     if img.ndim == 2 or img.shape[2] == 1:
         return np.asarray(cv2.cvtColor(img.reshape(img.shape[:2]), cv2.COLOR_GRAY2BGR))
     if img.shape[2] == 4:

@@ -172,6 +172,13 @@ def default_parameters() -> cv2.aruco.DetectorParameters:
     return p
 
 
+def to_8bit(image: NDArray[np.uint16]) -> NDArray[np.uint8]:
+    """Keep the top 8 bits the data actually uses: a 16-bit PNG (max 65535) shifts by 8,
+    12-bit sensor data in uint16 (max 4095) by 4; a fixed >> 8 would leave it 0..15."""
+    shift = max(0, int(image.max()).bit_length() - 8)
+    return (image >> shift).astype(np.uint8)
+
+
 def to_gray(image: NDArray[Any], color: ColorOrder = "bgr") -> NDArray[np.uint8]:
     """Any accepted image -> 8-bit gray, or a MarkerServoError saying what is wrong."""
     if not isinstance(image, np.ndarray):
@@ -179,10 +186,7 @@ def to_gray(image: NDArray[Any], color: ColorOrder = "bgr") -> NDArray[np.uint8]
     if image.size == 0:
         raise MarkerServoError("image is empty")
     if image.dtype == np.uint16:
-        # Keep the top 8 bits the data actually uses: a 16-bit PNG (max 65535) shifts by 8,
-        # 12-bit sensor data in uint16 (max 4095) by 4; a fixed >> 8 would leave it 0..15.
-        shift = max(0, int(image.max()).bit_length() - 8)
-        image = (image >> shift).astype(np.uint8)
+        image = to_8bit(image)
     elif image.dtype != np.uint8:
         raise MarkerServoError(f"image dtype must be uint8 or uint16, got {image.dtype}")
     if image.ndim == 2:

@@ -44,6 +44,9 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point: a user error prints one line and exits 1; Ctrl-C exits 130."""
     try:
         app(args=argv)  # standalone: exits through SystemExit with the command's code
+    except SystemExit as exc:  # returned, so main() is callable as a function too
+        code = exc.code
+        return code if isinstance(code, int) else (0 if code is None else 1)
     except MarkerServoError as exc:
         # escape: messages quote user text such as "[width, height]", which is not markup
         err_console.print(f"[bold red]error:[/] {escape(str(exc))}", markup=True)

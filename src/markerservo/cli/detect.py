@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 from collections import Counter
 from contextlib import ExitStack
@@ -13,6 +14,7 @@ from typing import IO, Any
 import cv2
 import numpy as np
 import typer
+from numpy.typing import NDArray
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -78,6 +80,12 @@ class FrameResult:
         rec["detections"] = dets
         return rec
 
+    def annotated(self, camera: CameraModel | None) -> NDArray[np.uint8]:
+        """The frame with outlines, ids and (with poses) axes, distance and bearing."""
+        from markerservo.draw import draw_detections
+
+        return draw_detections(self.frame.image, self.detections, list(self.poses.values()), camera)
+
 
 @dataclass
 class FrameProcessor:
@@ -132,12 +140,7 @@ class Annotator:
             self.dir.mkdir(parents=True, exist_ok=True)
 
     def write(self, res: FrameResult) -> None:
-        from markerservo.draw import draw_detections
-
-        image = res.frame.image
-        if image.dtype == np.uint16:  # the detector's scaling, so 12-bit data stays visible
-            image = (image >> max(0, int(image.max()).bit_length() - 8)).astype(np.uint8)
-        img = draw_detections(image, res.detections, list(res.poses.values()), self.camera)
+        img = res.annotated(self.camera)
         if self.video is not None:
             self.video.write(img)
         else:
@@ -207,6 +210,11 @@ def detect_command(
         "--refine-edges",
         help="Re-fit corners to the marker edges: more accurate far poses, ~0.3 ms per marker.",
     ),
+    view: bool = typer.Option(
+        False,
+        "--view",
+        help="Show the feed with the overlay live (seed 000 task 1; needs a display).",
+    ),
 ) -> None:
     """Find markers (and, with --camera and --marker-size, their poses) in images, video or
     ROS bags (e.g. markerservo detect run.bag --topic /camera/image_raw)."""
@@ -237,6 +245,12 @@ def detect_command(
         annotator = Annotator(annotate, cam, fps) if annotate else None
         if annotator is not None:
             stack.callback(annotator.close)
+        live = None
+        if view:
+            from markerservo.report.live import LiveView
+
+            live = LiveView("markerservo detect")
+            stack.callback(live.close)
         progress = Progress(
             TextColumn("detect"),
             BarColumn(),
@@ -267,6 +281,15 @@ def detect_command(
                         out.flush()
                 if annotator is not None:
                     annotator.write(res)
+                if live is not None:
+                    nearest = min(res.poses.values(), key=lambda p: p.distance, default=None)
+                    live.update(
+                        frames / fps,
+                        res.annotated(cam),
+                        nearest.distance if nearest is not None else math.nan,
+                        nearest.bearing if nearest is not None else math.nan,
+                        f"{len(res.detections)} marker(s)",
+                    )
         except KeyboardInterrupt:
             err.print("interrupted; finishing the outputs")
     _summary(frames, with_dets, skipped, ids_seen)
