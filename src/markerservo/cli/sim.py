@@ -21,6 +21,8 @@ def render(
 ) -> None:
     """Write one frame per camera and a top view of SCENE, to check what a scene shows."""
     import cv2
+    import numpy as np
+    import yaml
 
     from markerservo.errors import MarkerServoError
     from markerservo.sim import World
@@ -37,6 +39,19 @@ def render(
             raise MarkerServoError(f"cannot write {path}")
         vis = [v.id for v in world.visible_markers(name)]
         written.append(f"{path}  (visible markers: {vis or 'none'})")
+        # the camera's calibration beside its frame, as a user has it for a real camera
+        cam = world.cameras[name]
+        calib = out / f"{name}.yaml"
+        cam.model.save(calib)
+        written.append(f"{calib}  (ROS camera_info)")
+        if cam.T_world_cam is not None:
+            ext = out / f"{name}_extrinsics.yaml"
+            ext.write_text(
+                "# pose of the camera's optical frame in the world (floor z = 0), metres\n"
+                + yaml.safe_dump({"T_world_cam": np.round(cam.T_world_cam, 9).tolist()}),
+                encoding="utf-8",
+            )
+            written.append(f"{ext}  (extrinsics: T_world_cam)")
     top = out / "top.png"
     if not cv2.imwrite(str(top), world.top_view()):
         raise MarkerServoError(f"cannot write {top}")
