@@ -5,7 +5,8 @@ A static marker (5X5_250, 0.1 m, turned 20°) at 1 m and 2 m is rendered in runs
 (30 fps, a fresh noise draw each, σ = 2 on top of each setting except the noise sweep).
 Lighting is the simulator's (``Effects``: out = 255 ((c (in − 127.5) + 127.5 + b) / 255)^γ);
 motion blur is the average of renders over a 1/30 s exposure with the marker sliding
-sideways, given as the blur length in pixels. Per setting: the detection rate (misses are
+sideways, given as the blur length in pixels (drawn per frame in 0.5-1.5x the level, as a
+robot's turn rate varies, so detection near the limit comes and goes). Per setting: the detection rate (misses are
 false negatives; any other id would be a false positive), the corner jitter (RMS over the
 four corners of each corner's std, px) and the corner bias to the true corners (px); the
 tracked columns are what ``MarkerTracker`` hands a behaviour (coasting bridges misses,
@@ -45,7 +46,7 @@ SWEEPS_FULL: dict[str, list[float]] = {
     "brightness": [-200.0, -150.0, -100.0, -50.0, 0.0, 50.0, 100.0, 150.0, 200.0],
     "contrast": [0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0, 1.5],
     "noise_sigma": [0.0, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0],
-    "blur_px": [0.0, 4.0, 8.0, 12.0, 16.0, 24.0, 32.0],
+    "blur_px": [0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 16.0, 24.0],
 }
 SWEEPS_QUICK: dict[str, list[float]] = {
     "brightness": [-150.0, 0.0],
@@ -79,18 +80,17 @@ def measure(kind: str, level: float, distance: float, n: int, seed: int) -> dict
     T = facing_pose(0.05, 0.02, distance, yaw=math.radians(20))
     truth = true_corners(cam, T, SIZE)
     fx = _effects(kind, level)
-    clean = None
-    if kind == "blur_px":
-        # blur length = speed · exposure; the average of renders over the exposure
-        clean = render_blurred(cam, T, level * FPS, 1.0 / FPS, MID, SIZE)
     trk = MarkerTracker()
     raw_c: list[np.ndarray] = []
     trk_c: list[np.ndarray] = []
     hits = tracked = wrong = 0
     for k in range(n):
         t = k / FPS
-        if clean is not None:
-            img = apply_effects(clean, fx, rng)
+        if kind == "blur_px":
+            # blur length = speed · exposure, drawn per frame in [0.5, 1.5] x the level (a
+            # robot's turn rate varies); the average of renders over the 1/30 s exposure
+            blur = level * float(rng.uniform(0.5, 1.5))
+            img = apply_effects(render_blurred(cam, T, blur * FPS, 1.0 / FPS, MID, SIZE), fx, rng)
         else:
             img = render(cam, T, MID, SIZE, "DICT_5X5_250", fx, rng)
         dets = det.detect(img)
