@@ -180,6 +180,7 @@ def _plot(rows: list[dict[str, Any]], sweeps: dict[str, list[float]], dists: lis
         axes[0, j].set_ylabel("fraction of frames with the marker")
         axes[1, j].set_ylabel("corner jitter (px, RMS std)")
         axes[1, j].set_xlabel(xl[kind])
+        axes[1, j].set_ylim(bottom=1e-3)  # a noise-free image has zero jitter
         axes[0, j].set_title(kind.replace("_", " "))
         axes[0, j].legend(fontsize=7)
         axes[1, j].legend(fontsize=7)

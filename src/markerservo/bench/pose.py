@@ -219,6 +219,6 @@ def _plot(cells: list[dict[str, Any]], dists: list[float], angles: list[float], 
         ax.plot(dists, np.nanmean(f, axis=0), marker="o", ms=3, label=name)
     ax.set_xlabel("distance (m)")
     ax.set_ylabel("flip rate (mean over angles)")
-    ax.set_title("pose flips (nearer IPPE's mirror branch than the truth)")
+    ax.set_title("flips (nearer IPPE's mirror branch)")
     ax.legend(fontsize=7)
     return save_figure(fig, out, "pose.png")
