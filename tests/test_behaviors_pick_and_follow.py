@@ -114,7 +114,9 @@ def test_full_mission_visits_every_state_in_order() -> None:
     # gripper: opened at the start, closed while grasping, opened at the end
     assert grippers[0] == (ALIGN, "open")
     assert (GRASP, "close") in grippers
-    assert grippers[-1] == (DONE, "open")
+    # ... opened at the end of RELEASE, then DONE once the jaws had time to open
+    assert grippers[-1] == (RELEASE, "open")
+    assert [g for g in grippers if g[1] == "open"][1:] == [(RELEASE, "open")]
     # after ALIGN (jaw centre 0.14 - 0.03 = 0.11 m out of the box marker's face) and the
     # 0.14 m APPROACH the jaws close 3 cm behind the face, centred on it (the 5 cm height of
     # the seed offset is not reachable by a base)
@@ -122,11 +124,11 @@ def test_full_mission_visits_every_state_in_order() -> None:
     assert tool_at_grasp[2] == pytest.approx(-0.03, abs=0.005)
     assert tool_at_grasp[0] == pytest.approx(0.0, abs=0.01)
     # released close behind the Thymio marker, at the follow distance
-    assert tool_in_marker(world, b, 74)[2] == pytest.approx(0.35, abs=0.05)
+    assert tool_in_marker(world, b, 74)[2] == pytest.approx(b.params.follow_distance, abs=0.05)
     # the release waited the seed's 3 s close and slow
     rel = [e for e in b.transitions if e.to_state == RELEASE][-1]
     done = next(e for e in b.transitions if e.to_state == DONE)
-    assert done.t - rel.t >= 3.0 - 1e-9
+    assert done.t - rel.t >= 3.0 + 0.5 - 1e-9
     tel = b.telemetry()
     assert set(tel) >= {"distance_error_m", "heading_error_rad", "target_id"}
 
@@ -177,18 +179,61 @@ def test_stuck_approach_times_out() -> None:
     assert b.reason.startswith("APPROACH timed out after 2 s")
 
 
-def test_thymio_lost_while_following_goes_back_to_search() -> None:
-    b = PickAndFollow(lost_timeout=0.5)
+def thymio_at(x: float, y: float) -> np.ndarray:
+    """T_cam_marker of a Thymio tile at (x, y) in base_link, facing the robot."""
+    return inv(T_BASE_CAM) @ se3(None, [x, y, 0.25]) @ world_marker(0, 0, 0, math.pi)
+
+
+def test_thymio_lost_while_following_coasts_holds_then_searches_towards_it() -> None:
+    b = PickAndFollow(lost_timeout=1.0, follow_coast_time=0.5)
     b._go(SEARCH, "test")
-    ahead = se3(world_marker(0, 0, 0, math.pi)[:3, :3] @ np.eye(3), [0.0, 0.0, 1.0])
-    T_cam = inv(T_BASE_CAM) @ se3(None, [1.0, 0.0, 0.25]) @ world_marker(0, 0, 0, math.pi)
-    b.step(observation(0.0, {74: T_cam}, T_BASE_CAM, Odometry()))
+    # the Thymio ahead and to the right
+    cmd0 = b.step(observation(0.0, {74: thymio_at(1.0, -0.3)}, T_BASE_CAM, Odometry()))
+    assert b.state == FOLLOW and cmd0.v > 0 and cmd0.vy < 0
+    # a dropout: keep going the same way, fading out over follow_coast_time
+    cmd = b.step(observation(0.25, None, T_BASE_CAM, Odometry()))
     assert b.state == FOLLOW
-    cmd = b.step(observation(0.1, None, T_BASE_CAM, Odometry()))
-    assert b.state == FOLLOW and cmd == Command.stop()  # hold
-    b.step(observation(0.7, None, T_BASE_CAM, Odometry()))
-    assert b.state == SEARCH
-    assert ahead.shape == (4, 4)
+    assert (cmd.v, cmd.vy, cmd.w) == pytest.approx((0.5 * cmd0.v, 0.5 * cmd0.vy, 0.5 * cmd0.w))
+    # then hold still ...
+    assert b.step(observation(0.6, None, T_BASE_CAM, Odometry())) == Command.stop()
+    # ... and after lost_timeout search, turning right: towards where it was last seen
+    cmd = b.step(observation(1.1, None, T_BASE_CAM, Odometry()))
+    assert b.state == SEARCH and cmd.w == pytest.approx(-abs(b.params.search_w))
+    assert cmd.v == 0.0 and cmd.vy == 0.0
+
+
+def test_search_turns_towards_a_thymio_glimpsed_earlier_in_the_odometry_frame() -> None:
+    b = PickAndFollow()
+    # glimpsed while aligning: 1 m ahead, 0.2 m to the left of the start pose
+    b.step(observation(0.0, {74: thymio_at(1.0, 0.2)}, T_BASE_CAM, Odometry()))
+    assert b.state == ALIGN
+    # later the robot has turned left by 90° (odometry): the sighting is now on its right
+    b._go(SEARCH, "test")
+    cmd = b.step(observation(5.0, None, T_BASE_CAM, Odometry(0.0, 0.0, math.pi / 2)))
+    assert cmd.w == pytest.approx(-abs(b.params.search_w))
+    # never seen: the sign of search_w
+    fresh = PickAndFollow(search_w=-0.3)
+    fresh._go(SEARCH, "test")
+    assert fresh.step(observation(0.0, None, T_BASE_CAM, Odometry())).w == pytest.approx(-0.3)
+
+
+def test_release_opens_then_stands_still_before_done() -> None:
+    b = PickAndFollow(release_delay=1.0, release_open_time=0.5)
+    b._go(SEARCH, "test")
+    tx, ty, tz = b.params.tool_offset
+    # the tile facing the camera, follow_distance straight ahead of the tool: close and slow
+    T = se3(np.diag([1.0, -1.0, -1.0]), [tx, ty, tz + b.params.follow_distance])
+    cmds = []
+    t = 0.0
+    while not b.done and t < 5.0:
+        cmds.append((b.state, b.step(observation(t, {74: T}, T_BASE_CAM, Odometry()))))
+        t = round(t + DT, 10)
+    assert b.success and b.state == DONE
+    opened = [i for i, (_, c) in enumerate(cmds) if c.gripper == "open"]
+    assert len(opened) == 1
+    # after the open request: no motion until DONE, at least release_open_time later
+    assert all(c == Command.stop() for _, c in cmds[opened[0] + 1 :])
+    assert (len(cmds) - 1 - opened[0]) * DT >= 0.5 - 1e-9
 
 
 def test_bad_params() -> None:

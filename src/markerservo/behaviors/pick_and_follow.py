@@ -6,28 +6,23 @@
     APPROACH  forward 0.14 m measured by odometry
     GRASP     close the gripper, wait 1 s
     BACK_OFF  backwards 0.25 m by odometry
-    SEARCH    rotate until the Thymio's marker (id 74) is seen
-    FOLLOW    PBVS keeping the tool ``follow_distance`` in front of the Thymio marker
-    RELEASE   close to the Thymio and slow for 3 s: open the gripper -> DONE
+    SEARCH    rotate until the Thymio's marker (id 74) is seen, towards where it was last
+              seen (its last sighting in any state is kept in the odometry frame)
+    FOLLOW    PBVS keeping the tool ``follow_distance`` in front of the Thymio marker; a
+              frame without it coasts on the last command for ``follow_coast_time``
+              (fading out), then holds, and after ``lost_timeout`` goes back to SEARCH
+    RELEASE   close to the Thymio and slow: stand still; after 3 s (the Thymio still within
+              ``release_hysteresis`` x ``release_distance``; dropouts shorter than
+              ``follow_coast_time`` ignored) open the gripper, stand still for
+              ``release_open_time`` while the jaws open -> DONE
     FAILED    any state that exceeds its timeout; ``reason`` names the state
 
-Boxes carry markers 55, 56 and 57 (seed 001 §3.4.2); which one to pick is ``box_id``.
-
-Geometry (document of the defaults): the camera is on the arm looking forward; the tool
-frame is the centre between the gripper jaws, with the camera's optical orientation
-(z forward, y down), 7 cm below and 12 cm ahead of the camera (``tool_offset`` =
-(0, 0.07, 0.12) in the optical frame), roughly the RoboMaster EP's gripper with the arm in
-its default pose. The box marker is on the box face that looks at the robot.
-
-ALIGN brings the jaw centre to ``align_offset`` in the box marker frame (x right, y up, z
-out of the face). Seed 001 used (0, 0.05, 0.32) m for its CoppeliaSim gripper frame, whose
-origin the report does not give; with the jaw centre as the tool that would stop the jaws
-0.18 m short of the box after the 0.14 m approach. So by default (``align_offset`` None) the
-goal keeps the seed's 5 cm height (which a base cannot change anyway) and the seed's 0.14 m
-approach, and puts the jaw centre ``approach_distance - grasp_depth`` = 0.11 m out of the
-face, so that APPROACH ends with the jaws ``grasp_depth`` (3 cm, half a 6 cm box) behind the
-marker plane: the box centre. Pass ``align_offset=(0, 0.05, 0.32)`` to use the seed's
-numbers with a tool frame defined like theirs.
+Where the box ends up: FOLLOW brings the jaw centre to ``follow_distance`` (0.18 m) behind
+the Thymio's upright tile, which sits 4.5 cm behind the Thymio's centre; RELEASE starts
+(and the robot stands still) once the servo is slow, i.e. within ``release_speed_threshold``
+/ ``lambda_t`` = 4 cm of that goal, and the box centre is at the jaw centre (``grasp_depth``
+= half the 6 cm box). So the box is put down 0.18 + 0.045 + (0 to 0.04) = 0.23-0.27 m from
+the Thymio's centre.
 """
 
 from __future__ import annotations
@@ -49,7 +44,7 @@ from markerservo.control.pbvs import (
 )
 from markerservo.errors import MarkerServoError
 from markerservo.messages import Command, MarkerObservation, Observation, Odometry
-from markerservo.pose import se3
+from markerservo.pose import se3, wrap_angle
 
 ALIGN, APPROACH, GRASP, BACK_OFF = "ALIGN", "APPROACH", "GRASP", "BACK_OFF"
 SEARCH, FOLLOW, RELEASE, DONE, FAILED = "SEARCH", "FOLLOW", "RELEASE", "DONE", "FAILED"
@@ -68,7 +63,8 @@ class PickAndFollowParams:
     tool_offset: tuple[float, float, float] = (0.0, 0.07, 0.12)  # T_cam_tool translation (m)
     align_offset: tuple[float, float, float] | None = None  # tool goal in the box frame (m)
     grasp_depth: float = 0.03  # jaw centre behind the marker face when grasping (m)
-    follow_distance: float = 0.35  # tool in front of the Thymio marker (m)
+    follow_distance: float = 0.18  # tool in front of the Thymio marker (m), see the docstring
+    follow_coast_time: float = 0.5  # s: marker lost in FOLLOW -> fade the last command out
     lambda_t: float = 0.5  # PBVS gains (1/s), see PbvsParams
     lambda_r: float = 0.8
     pbvs_v_max: float = 0.3  # PBVS speed bound that keeps the path straight (m/s)
@@ -85,7 +81,9 @@ class PickAndFollowParams:
     lost_timeout: float = 1.0  # hold still this long before searching again
     release_distance: float = 0.05  # "close": planar error to the follow goal (m)
     release_speed_threshold: float = 0.02  # "slow": commanded speed (m/s)
+    release_hysteresis: float = 1.5  # RELEASE holds while the error < this * release_distance
     release_delay: float = 3.0  # seed 001: "drops the object after three seconds"
+    release_open_time: float = 0.5  # s standing still while the jaws open (sim: 0.5 s)
     align_timeout: float = 40.0
     approach_timeout: float = 10.0
     back_off_timeout: float = 10.0
@@ -108,11 +106,20 @@ class PickAndFollowParams:
             "release_distance",
             "release_speed_threshold",
         )
+        if not (math.isfinite(self.release_hysteresis) and self.release_hysteresis >= 1):
+            raise MarkerServoError("pick-and-follow: release_hysteresis must be >= 1")
         for name in positive:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise MarkerServoError(f"pick-and-follow: {name} must be > 0, got {v!r}")
-        for name in ("grasp_time", "lost_timeout", "release_delay", "max_stale_time"):
+        for name in (
+            "grasp_time",
+            "lost_timeout",
+            "release_delay",
+            "release_open_time",
+            "follow_coast_time",
+            "max_stale_time",
+        ):
             if not getattr(self, name) >= 0:
                 raise MarkerServoError(f"pick-and-follow: {name} must be >= 0 s")
         for name in (
@@ -125,8 +132,10 @@ class PickAndFollowParams:
         ):
             if not getattr(self, name) > 0:
                 raise MarkerServoError(f"pick-and-follow: {name} must be > 0 s")
-        if self.release_timeout <= self.release_delay:
-            raise MarkerServoError("pick-and-follow: release_timeout must exceed release_delay")
+        if self.release_timeout <= self.release_delay + self.release_open_time:
+            raise MarkerServoError(
+                "pick-and-follow: release_timeout must exceed release_delay + release_open_time"
+            )
         if self.box == self.thymio_id or (self.box is None and self.thymio_id in self.box_ids):
             raise MarkerServoError("pick-and-follow: the box marker and thymio_id must differ")
         if len(self.tool_offset) != 3 or len(self.align_goal) != 3:
@@ -182,6 +191,10 @@ class PickAndFollow(Behavior[PickAndFollowParams]):
         self._close_since = NAN
         self._started = False
         self._approach_extra = 0.0
+        self._thymio_odom: tuple[float, float] | None = None  # last sighting, odometry frame
+        self._search_sign = 0.0  # turn direction chosen on entering SEARCH
+        self._follow_cmd = Command.stop()  # last FOLLOW command (coasted on a dropout)
+        self._opened_at = NAN
 
     # -- helpers ----------------------------------------------------------------------------
     def _enter(self, to: str, why: str, obs: Observation) -> None:
@@ -189,6 +202,20 @@ class PickAndFollow(Behavior[PickAndFollowParams]):
         self._start_odom = obs.odometry
         self._close_since = NAN
         self._last_seen_t = NAN
+        self._search_sign = 0.0
+        self._follow_cmd = Command.stop()
+
+    def _remember_thymio(self, obs: Observation) -> None:
+        """Keep where the Thymio was last seen, in the odometry frame, whatever the state
+        (e.g. glimpsed while aligning), so that SEARCH turns towards it."""
+        if not obs.image_seen or obs.odometry is None:
+            return
+        m = select_target(obs, self.params.thymio_id)
+        if m is None:
+            return
+        o = obs.odometry
+        c, s = math.cos(o.theta), math.sin(o.theta)
+        self._thymio_odom = (o.x + c * m.x_R - s * m.y_R, o.y + s * m.x_R + c * m.y_R)
 
     def _fail(self, why: str) -> Command:
         self._finish(False, FAILED, why)
@@ -239,6 +266,7 @@ class PickAndFollow(Behavior[PickAndFollowParams]):
             FOLLOW: p.follow_timeout,
             RELEASE: p.release_timeout,
         }.get(self.state)
+        self._remember_thymio(obs)
         if timeout is not None and self.time_in_state > timeout:
             detail = {
                 ALIGN: f"box marker {'of ' + str(p.box_ids) if self._box is None else self._box} not aligned",
@@ -322,31 +350,75 @@ class PickAndFollow(Behavior[PickAndFollowParams]):
         m = select_target(obs, p.thymio_id)
         if m is None:
             self._set_telemetry(NAN, NAN, p.thymio_id)
-            return Command(0.0, 0.0, p.search_w)
+            if self._search_sign == 0.0:
+                self._search_sign = self._search_direction(obs)
+            return Command(0.0, 0.0, self._search_sign * abs(p.search_w))
         self._enter(FOLLOW, f"Thymio marker {p.thymio_id} in view", obs)
         return self._follow(obs)
 
+    def _search_direction(self, obs: Observation) -> float:
+        """+1 (left) or -1: the shorter turn towards the Thymio's last sighting; the sign of
+        ``search_w`` if it was never seen (or there is no odometry)."""
+        o = obs.odometry
+        if self._thymio_odom is None or o is None:
+            return math.copysign(1.0, self.params.search_w)
+        tx, ty = self._thymio_odom
+        bearing = wrap_angle(math.atan2(ty - o.y, tx - o.x) - o.theta)
+        return 1.0 if bearing >= 0 else -1.0
+
     def _follow(self, obs: Observation) -> Command:
         p = self.params
+        if self.state == RELEASE and math.isfinite(self._opened_at):
+            # the jaws are opening: stand still, then done
+            if obs.t - self._opened_at >= p.release_open_time:
+                self._finish(
+                    True, DONE, f"released the box after {p.release_delay:g} s close and slow"
+                )
+            return Command.stop()
         if not obs.image_seen:
             return self._no_image(p.max_stale_time)
         m = select_target(obs, p.thymio_id)
+        age = obs.t - self._last_seen_t if math.isfinite(self._last_seen_t) else math.inf
         if m is None:
             if self.state == RELEASE:
+                if age < p.follow_coast_time:  # standing still: a dropout changes nothing
+                    self._set_telemetry(NAN, NAN, p.thymio_id)
+                    return Command.stop()
                 self._go(FOLLOW, f"Thymio marker {p.thymio_id} lost during release")
-            if math.isfinite(self._last_seen_t) and obs.t - self._last_seen_t >= p.lost_timeout:
+                self._close_since = NAN
+            if age >= p.lost_timeout:
                 self._enter(SEARCH, f"Thymio marker lost for {p.lost_timeout:g} s", obs)
                 return self._search(obs)
+            if age < p.follow_coast_time:
+                # a dropout (the tile turning with the Thymio, a missed detection): keep
+                # going the way the Thymio was going, fading out, rather than stopping dead
+                k = 1.0 - age / p.follow_coast_time
+                c = self._follow_cmd
+                self._set_telemetry(NAN, NAN, p.thymio_id)
+                return Command(k * c.v, k * c.vy, k * c.w)
             return self._lost(obs, p.thymio_id)
         cmd, err = self._servo(obs, m, (0.0, 0.0, p.follow_distance))
-        close_slow = err.distance < p.release_distance and _speed(cmd) < p.release_speed_threshold
-        if self.state == FOLLOW and close_slow:
-            self._go(RELEASE, f"close ({err.distance * 100:.1f} cm) and slow behind the Thymio")
-            self._close_since = obs.t
-        elif self.state == RELEASE and not close_slow:
-            self._go(FOLLOW, "the Thymio moved on")
+        if self.state == FOLLOW:
+            self._follow_cmd = cmd
+            if err.distance < p.release_distance and _speed(cmd) < p.release_speed_threshold:
+                self._go(RELEASE, f"close ({err.distance * 100:.1f} cm) and slow behind the Thymio")
+                self._close_since = obs.t
+            else:
+                return cmd
+        # RELEASE: stand still (servoing on a near fronto-parallel tile only chases the noise
+        # of its estimated yaw) while the Thymio stays within release_distance * hysteresis
+        if err.distance > p.release_distance * p.release_hysteresis:
+            self._go(FOLLOW, f"the Thymio moved on ({err.distance * 100:.1f} cm)")
             self._close_since = NAN
-        if self.state == RELEASE and obs.t - self._close_since >= p.release_delay:
-            self._finish(True, DONE, f"released the box after {p.release_delay:g} s close and slow")
+            self._follow_cmd = cmd
+            return cmd
+        if obs.t - self._close_since >= p.release_delay:
+            # seed 001: "drops the object after three seconds"; DONE once the jaws are open
+            # (so the open request reaches the robot before the run ends)
+            self._opened_at = obs.t
+            if p.release_open_time <= 0:
+                self._finish(
+                    True, DONE, f"released the box after {p.release_delay:g} s close and slow"
+                )
             return Command.stop("open")
-        return cmd
+        return Command.stop()
