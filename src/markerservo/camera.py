@@ -172,6 +172,21 @@ class CameraModel:
             out[front] = self.distort_normalized(pts[front, :2] / pts[front, 2:3])
         return out
 
+    def project_rt(self, obj: NDArray[Any], rvec: NDArray[Any], tvec: NDArray[Any]) -> FloatArray:
+        """Object points (Nx3) seen from the pose (rvec, tvec) -> Nx2 pixels, in one OpenCV call.
+
+        The fast path for reprojection errors; unlike ``project`` it does not mask points
+        behind the camera, so use it for poses known to be in front (z > 0).
+        """
+        o = np.asarray(obj, dtype=np.float64).reshape(-1, 1, 3)
+        r = np.asarray(rvec, dtype=np.float64).reshape(3, 1)
+        t = np.asarray(tvec, dtype=np.float64).reshape(3, 1)
+        if self.model == "fisheye":
+            pix, _ = cv2.fisheye.projectPoints(o, r, t, self.K, self.dist)
+        else:
+            pix, _ = cv2.projectPoints(o, r, t, self.K, self.dist)
+        return np.asarray(pix, dtype=np.float64).reshape(-1, 2)
+
     def distort_normalized(self, xy: NDArray[Any]) -> FloatArray:
         """Normalised image coordinates (x/z, y/z) -> distorted pixels."""
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)

@@ -159,6 +159,10 @@ def default_parameters() -> cv2.aruco.DetectorParameters:
     # zone is cut by the image edge (a robot 0.3 m from a marker that drifts sideways), that
     # rule loses a marker whose black square is fully in view; ID decoding still guards.
     p.minDistanceToBorder = 0
+    # Two adaptive-threshold scales (3 and 23 px windows) instead of OpenCV's three
+    # (3, 13, 23): the middle one found no marker the other two missed on the real photos
+    # (48/48 either way) or in the closed-loop tests, and dropping it saves ~30% per frame.
+    p.adaptiveThreshWinSizeStep = 20
     if hasattr(p, "relativeCornerRefinmentWinSize"):  # OpenCV >= 4.9 (sic, OpenCV's spelling)
         # The sub-pixel window is capped at this fraction of a module. OpenCV's 0.3 leaves
         # a 3x3 window on a far marker and the corners drift ~0.7 px inward (blur rounds

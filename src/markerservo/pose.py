@@ -219,6 +219,16 @@ def reprojection_error(
     return float(np.sqrt(np.mean(np.sum((proj - corners) ** 2, axis=1))))
 
 
+def _rms(
+    camera: CameraModel, obj: Mat, rvec: NDArray[Any], tvec: NDArray[Any], corners: Mat
+) -> float:
+    """Reprojection RMS (px) of a pose in front of the camera (the hot path of estimate_pose)."""
+    if not float(np.asarray(tvec).ravel()[2]) > 0:
+        return math.inf
+    d = camera.project_rt(obj, rvec, tvec) - corners
+    return float(np.sqrt((d * d).sum() / len(d)))
+
+
 def estimate_pose(detection: Detection, camera: CameraModel, size: float) -> MarkerPose:
     """Pose of one marker with OpenCV's IPPE-square solver; both solutions kept.
 
@@ -241,14 +251,12 @@ def estimate_pose(detection: Detection, camera: CameraModel, size: float) -> Mar
     for rv, tv in zip(rvecs, tvecs, strict=False):
         if not (np.all(np.isfinite(rv)) and np.all(np.isfinite(tv))):
             continue  # IPPE's decomposition can go NaN on an exactly fronto-parallel square
-        T = from_rvec_tvec(rv, tv)
-        sols.append((reprojection_error(camera, T, size, corners), T))
+        sols.append((_rms(camera, obj, rv, tv, corners), from_rvec_tvec(rv, tv)))
     if n > 0 and not sols:
         # Iterative LM has no such singularity; it gives one solution, no alternative.
         ok, rv, tv = cv2.solvePnP(obj, xy.reshape(4, 1, 2), np.eye(3), None)
         if ok and np.all(np.isfinite(rv)) and np.all(np.isfinite(tv)) and float(tv[2, 0]) > 0:
-            T = from_rvec_tvec(rv, tv)
-            sols.append((reprojection_error(camera, T, size, corners), T))
+            sols.append((_rms(camera, obj, rv, tv, corners), from_rvec_tvec(rv, tv)))
     sols = [s for s in sols if math.isfinite(s[0])]
     if not sols:
         raise MarkerServoError(f"no pose found for marker {detection.id} (degenerate corners)")
@@ -262,11 +270,10 @@ def estimate_pose(detection: Detection, camera: CameraModel, size: float) -> Mar
     rv1, tv1 = cv2.solvePnPRefineLM(
         obj, xy.reshape(4, 1, 2), np.eye(3), None, rv0.reshape(3, 1), tv0.reshape(3, 1)
     )
-    if np.all(np.isfinite(rv1)) and np.all(np.isfinite(tv1)) and float(tv1.ravel()[2]) > 0:
-        refined = from_rvec_tvec(rv1, tv1)
-        err = reprojection_error(camera, refined, size, corners)
+    if np.all(np.isfinite(rv1)) and np.all(np.isfinite(tv1)):
+        err = _rms(camera, obj, rv1, tv1, corners)
         if err < best_err:
-            best_err, best = err, refined
+            best_err, best = err, from_rvec_tvec(rv1, tv1)
     return MarkerPose(detection, size, best, best_err, alt, alt_err)
 
 
