@@ -190,7 +190,7 @@ def test_servo_core_drives_the_robomaster_to_grasp_a_box() -> None:
     cfg = ServoConfig(
         behavior="pick-and-follow",
         robot_type="robomaster_ep",
-        marker_size=0.04,  # the boxes' markers (55-57); the Thymio's 74 is 0.08
+        marker_size=0.05,  # the boxes' markers (55-57); the Thymio's 74 is 0.08
         marker_sizes="74=0.08",
         camera_pose=(0.12, 0.0, 0.22, 0.0, 0.0, 0.0),  # the arm camera in that scene
     )

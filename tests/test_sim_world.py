@@ -178,7 +178,12 @@ def test_gripper_closes_on_nothing_when_object_outside_jaws() -> None:
 
 
 def test_thymio_follows_its_scripted_path() -> None:
-    world = World.from_scene("robomaster_pick", overrides={"cameras": {"arm": {"fps": 10}}})
+    loop = {"pose": [0.9, -0.9, 90], "path": [[0.9, -0.9], [0.9, 0.9], [1.6, 0.9], [1.6, -0.9]],
+            "path_speed": 0.08, "path_mode": "loop"}  # fmt: skip
+    world = World.from_scene(
+        "robomaster_pick",
+        overrides={"cameras": {"arm": {"fps": 10}}, "robots": {"thymio": loop}},
+    )
     start = world.truth().robots["thymio"]
     for _ in range(100):  # 10 s at 0.08 m/s along x = 0.9 towards y = 0.9
         world.step()
