@@ -17,7 +17,25 @@
               ``release_open_time`` while the jaws open -> DONE
     FAILED    any state that exceeds its timeout; ``reason`` names the state
 
-Where the box ends up: FOLLOW brings the jaw centre to ``follow_distance`` (0.18 m) behind
+Boxes carry markers 55, 56 and 57 (seed 001 §3.4.2); which one to pick is ``box_id``.
+
+Geometry (document of the defaults): the camera is on the arm looking forward; the tool
+frame is the centre between the gripper jaws, with the camera's optical orientation
+(z forward, y down), 7 cm below and 12 cm ahead of the camera (``tool_offset`` =
+(0, 0.07, 0.12) in the optical frame), roughly the RoboMaster EP's gripper with the arm in
+its default pose. The box marker is on the box face that looks at the robot.
+
+ALIGN brings the jaw centre to ``align_offset`` in the box marker frame (x right, y up, z
+out of the face). Seed 001 used (0, 0.05, 0.32) m for its CoppeliaSim gripper frame, whose
+origin the report does not give; with the jaw centre as the tool that would stop the jaws
+0.18 m short of the box after the 0.14 m approach. So by default (``align_offset`` None) the
+goal keeps the seed's 5 cm height (which a base cannot change anyway) and the seed's 0.14 m
+approach, and puts the jaw centre ``approach_distance - grasp_depth`` = 0.11 m out of the
+face, so that APPROACH ends with the jaws ``grasp_depth`` (3 cm, half a 6 cm box) behind the
+marker plane: the box centre. Pass ``align_offset=(0, 0.05, 0.32)`` to use the seed's
+numbers with a tool frame defined like theirs.
+
+Where the box ends up (the seed's "close enough to the Thymio"; issue 4 asks for < 0.3 m): FOLLOW brings the jaw centre to ``follow_distance`` (0.18 m) behind
 the Thymio's upright tile, which sits 4.5 cm behind the Thymio's centre; RELEASE starts
 (and the robot stands still) once the servo is slow, i.e. within ``release_speed_threshold``
 / ``lambda_t`` = 4 cm of that goal, and the box centre is at the jaw centre (``grasp_depth``
