@@ -70,5 +70,7 @@ def test_pick_carry_and_release_next_to_the_thymio(box_id: int) -> None:
     th = truth.robots["thymio"]
     d = math.hypot(T_box[0, 3] - th.x, T_box[1, 3] - th.y)
     assert d < RELEASE_RADIUS_M, f"box {box_id} put down {d:.3f} m from the Thymio"
+    assert m["box_moved"] == box and m["box_held_at_end"] is False
+    assert m["true_release_distance_m"] == pytest.approx(d)
     assert thymio_speed_at_release and max(thymio_speed_at_release) < 1e-6
     assert m["collisions"] == 0

@@ -196,6 +196,33 @@ def _target_errors(world: World, target_id: int | None) -> tuple[float, float]:
     return dist, wrap_angle(r.theta - yaw_of(T_wm))
 
 
+def _handover_metrics(world: World) -> dict[str, Any]:
+    """Seed 001's hand-over judged on ground truth: the box that was moved, whether it is
+    still held, and how far from the nearest other robot (the Thymio) it was put down."""
+    if not world.scene.objects:
+        return {}
+    truth = world.truth()
+    held = {name for name in truth.held.values() if name}
+    moved = []
+    for spec in world.scene.objects:
+        T = truth.object_poses.get(spec.name)
+        if T is None:
+            continue
+        shift = math.hypot(T[0, 3] - spec.center[0], T[1, 3] - spec.center[1])
+        if shift > 0.05 or spec.name in held:
+            moved.append((spec.name, T))
+    if not moved:
+        return {"box_moved": None, "box_held_at_end": False, "true_release_distance_m": None}
+    name, T = moved[0]
+    others = [r for n, r in truth.robots.items() if n != world.controlled]
+    dist = min((math.hypot(T[0, 3] - r.x, T[1, 3] - r.y) for r in others), default=math.nan)
+    return {
+        "box_moved": name,
+        "box_held_at_end": name in held,
+        "true_release_distance_m": None if name in held or not math.isfinite(dist) else dist,
+    }
+
+
 def _true_errors(world: World, target_id: int | None, d_desired: float) -> tuple[float, float]:
     """Ground-truth chase errors (e_d, e_theta) of the controlled robot to ``target_id``."""
     if target_id is None:
@@ -378,8 +405,9 @@ def run(
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        # The robot is never left moving: one zero command closes every run.
-        world.step(Command.stop())
+        # The robot is never left moving: one zero command closes every run. It carries the
+        # behaviour's last gripper request (a behaviour that ends by opening its gripper).
+        world.step(Command.stop(cmd.gripper))
         taps.close()
     tel = bhv.telemetry()
     tid = tel.get("target_id", math.nan)
@@ -387,8 +415,10 @@ def run(
         # Parking on a target (seed 002): the robot base onto the target marker, its heading.
         p_tid = getattr(bhv.params, "target_id", None)
         e_d, e_th = _target_errors(world, p_tid if isinstance(p_tid, int) else None)
-    else:
+    elif hasattr(bhv.params, "d_desired"):
         e_d, e_th = _true_errors(world, int(tid) if math.isfinite(tid) else None, d_desired)
+    else:  # no stand-off distance to judge (pick-and-follow: see the hand-over metrics)
+        e_d, e_th = math.nan, math.nan
     extra: dict[str, Any] = {
         "state": bhv.state,
         "true_final_distance_error_m": e_d,
@@ -410,6 +440,7 @@ def run(
             "driven_path_length_m": float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1))),
             "min_clearance_m": min_clearance if math.isfinite(min_clearance) else None,
         })  # fmt: skip
+    extra.update(_handover_metrics(world))
     run_metrics = getattr(bhv, "run_metrics", None)
     if callable(run_metrics):
         extra.update(run_metrics())

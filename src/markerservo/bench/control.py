@@ -8,8 +8,8 @@ without and with ``MarkerTracker``.
   success = STOPPED at the end with the true errors inside the seed's 5 cm / 10°.
 * ``pick-and-follow`` (scene ``robomaster_pick``): start jittered by ±0.15 m, ±20°; success =
   the behaviour's own DONE (box picked, carried to the Thymio, released) within 60 s; the
-  box-picked rate (BACK_OFF reached) is reported beside it. Three starts only: the 1280x720
-  camera makes these runs slow (about real time on the shared 2-core machine).
+  box-picked rate (BACK_OFF reached) is reported beside it. Starts jitter around the scene's
+  own start (x = -0.4 m, from where the 640x360 arm camera sees all three boxes).
 
 Each run ends when the goal state was held 2 s, the behaviour finished, or its time ran out.
 """
@@ -41,7 +41,7 @@ def _start(behavior: str, rng: np.random.Generator) -> tuple[str, list[float]]:
         x, y = CHASE_MARKER[0] + r * math.cos(b), CHASE_MARKER[1] + r * math.sin(b)
         to_marker = math.degrees(math.atan2(CHASE_MARKER[1] - y, CHASE_MARKER[0] - x))
         return "chase", [x, y, to_marker + float(rng.uniform(-60, 60))]
-    return "robomaster_pick", [-0.7 + float(rng.uniform(-0.15, 0.15)),
+    return "robomaster_pick", [-0.4 + float(rng.uniform(-0.15, 0.15)),
                                float(rng.uniform(-0.15, 0.15)), float(rng.uniform(-20, 20))]  # fmt: skip
 
 

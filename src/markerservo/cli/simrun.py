@@ -60,18 +60,15 @@ def run_and_report(cfg: RunConfig) -> dict[str, Any]:
         verdict = "[yellow]interrupted[/]"
     console.print(f"{verdict}: {m.get('reason', '')}", markup=True)
     ttg = m.get("time_to_goal_s")
-    console.print(
-        f"time to goal {ttg:.1f} s" if isinstance(ttg, float) else "time to goal: not reached",
-        f"| final errors (true) {m.get('true_final_distance_error_m') or float('nan'):+.3f} m,"
-        f" {m.get('true_final_heading_error_deg') or float('nan'):+.1f}°"
-        f" | {m.get('real_time_factor', 0):.1f}x real time",
-    )
-    planned = m.get("planned_path_length_m")
-    if isinstance(planned, float):
-        console.print(
-            f"path planned {planned:.2f} m, driven {m.get('driven_path_length_m') or 0.0:.2f} m,"
-            f" {m.get('replans', 0)} re-plans, {m.get('collisions', 0)} collisions"
-        )
+    parts = [f"time to goal {ttg:.1f} s" if isinstance(ttg, float) else "time to goal: not reached"]
+    e_d, e_th = m.get("true_final_distance_error_m"), m.get("true_final_heading_error_deg")
+    if isinstance(e_d, float) and isinstance(e_th, float):
+        parts.append(f"final errors (true) {e_d:+.3f} m, {e_th:+.1f}°")
+    release = m.get("true_release_distance_m")
+    if isinstance(release, float):
+        parts.append(f"{m.get('box_moved')} put down {release:.2f} m from the Thymio")
+    parts.append(f"{m.get('real_time_factor', 0):.1f}x real time")
+    console.print(" | ".join(parts))
     console.print(f"run directory: {cfg.out_dir}/ ({', '.join(m.get('files', []))})")
     return m
 
