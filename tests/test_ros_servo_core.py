@@ -158,11 +158,14 @@ def test_no_camera_and_wrong_resolution_are_reported_not_raised() -> None:
     assert step.error_kind == "bad_image" and "640x480" in (step.error or "")
 
 
-def test_servo_core_closes_the_chase_loop_in_the_simulator() -> None:
-    """The node's core on the sim's frames (no DDS): it ends within the chase thresholds."""
+@pytest.mark.parametrize("tracker", [False, True])
+def test_servo_core_closes_the_chase_loop_in_the_simulator(tracker: bool) -> None:
+    """The node's core on the sim's frames (no DDS): it ends within the chase thresholds,
+    with and without the tracker between perception and the behaviour."""
     world = World.from_scene("chase", seed=0)
     cam = world.cameras[world.primary_camera]
-    c = ServoCore(ServoConfig(), camera=cam.model, start=0.0)
+    c = ServoCore(ServoConfig(tracker=tracker), camera=cam.model, start=0.0)
+    assert (c.tracker is not None) == tracker
     cmd = Command.stop()
     while world.time < 20.0 and c.behavior.state != "STOPPED":
         sim = world.step(cmd)

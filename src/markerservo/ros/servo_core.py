@@ -35,6 +35,7 @@ from markerservo.markers import DEFAULT_DICTIONARY, ColorOrder, Detector
 from markerservo.messages import Command, Observation, Odometry
 from markerservo.perception import Perception
 from markerservo.pose import R_BASE_OPTICAL, MarkerSizes, rot_x, rot_y, rot_z, se3
+from markerservo.tracking import MarkerTracker
 
 Mat = NDArray[np.float64]
 
@@ -88,6 +89,10 @@ class ServoConfig:
         default="", metadata={"help": "CameraInfo topic; empty = sibling camera_info"}
     )
     compressed: bool = field(default=False, metadata={"help": "subscribe <image_topic>/compressed"})
+    tracker: bool = field(
+        default=False,
+        metadata={"help": "smooth poses, reject ID glitches and pose flips (markerservo.tracking)"},
+    )
     odom_topic: str = field(
         default="odom", metadata={"help": "nav_msgs/Odometry (behaviours that measure motion)"}
     )
@@ -223,6 +228,7 @@ class ServoCore:
         self.behavior: Behavior[Any] = make_behavior(config.behavior, **(behavior_params or {}))
         self.limiter = Limiter(limits_for(config.robot_type))
         self.detector = Detector(list(config.dictionaries))
+        self.tracker = MarkerTracker() if config.tracker else None
         self.sizes = config.sizes()
         self.T_base_cam = config.T_base_cam()
         self.fixed_camera = bool(config.camera_file)
@@ -344,8 +350,13 @@ class ServoCore:
         self.frames += 1
         if math.isnan(self.last_target_seen):
             self.last_target_seen = now  # the search starts with the first image
-        raw = self.behavior.step(percept.observation)
-        if _target_in_view(percept.observation, self.behavior.telemetry()):
+        obs = (
+            percept.observation
+            if self.tracker is None
+            else self.tracker.update(percept.observation)
+        )
+        raw = self.behavior.step(obs)
+        if _target_in_view(obs, self.behavior.telemetry()):
             self.last_target_seen = now
         if now - self.last_target_seen > self.lost_target_timeout:
             return self.stop(
