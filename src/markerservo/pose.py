@@ -219,6 +219,10 @@ def reprojection_error(
     return float(np.sqrt(np.mean(np.sum((proj - corners) ** 2, axis=1))))
 
 
+# Above this the IPPE solutions are not trusted and SQPnP is asked too (a good fit is < 0.5).
+_IPPE_SUSPECT_PX = 2.0
+
+
 def _rms(
     camera: CameraModel, obj: Mat, rvec: NDArray[Any], tvec: NDArray[Any], corners: Mat
 ) -> float:
@@ -244,7 +248,7 @@ def estimate_pose(detection: Detection, camera: CameraModel, size: float) -> Mar
         raise MarkerServoError(f"marker size must be positive, got {size}")
     xy = camera.undistort_points(corners)
     obj = marker_object_points(size)
-    n, rvecs, tvecs, _errs = cv2.solvePnPGeneric(
+    _n, rvecs, tvecs, _errs = cv2.solvePnPGeneric(
         obj, xy.reshape(4, 1, 2), np.eye(3), None, flags=cv2.SOLVEPNP_IPPE_SQUARE
     )
     sols = []
@@ -252,9 +256,16 @@ def estimate_pose(detection: Detection, camera: CameraModel, size: float) -> Mar
         if not (np.all(np.isfinite(rv)) and np.all(np.isfinite(tv))):
             continue  # IPPE's decomposition can go NaN on an exactly fronto-parallel square
         sols.append((_rms(camera, obj, rv, tv, corners), from_rvec_tvec(rv, tv)))
-    if n > 0 and not sols:
-        # Iterative LM has no such singularity; it gives one solution, no alternative.
-        ok, rv, tv = cv2.solvePnP(obj, xy.reshape(4, 1, 2), np.eye(3), None)
+    if not sols or min(e for e, _ in sols) > _IPPE_SUSPECT_PX:
+        # IPPE's decomposition can go NaN on an exactly fronto-parallel square, and some
+        # OpenCV 4.x builds return two wrong rotations for a small square far off-axis.
+        # SQPnP (globally optimal) has neither problem; it gives one solution.
+        try:
+            ok, rv, tv = cv2.solvePnP(
+                obj, xy.reshape(4, 1, 2), np.eye(3), None, flags=cv2.SOLVEPNP_SQPNP
+            )
+        except cv2.error:  # collapsed corners: SQPnP asserts on zero point variance
+            ok = False
         if ok and np.all(np.isfinite(rv)) and np.all(np.isfinite(tv)) and float(tv[2, 0]) > 0:
             sols.append((_rms(camera, obj, rv, tv, corners), from_rvec_tvec(rv, tv)))
     sols = [s for s in sols if math.isfinite(s[0])]
