@@ -8,26 +8,16 @@ import cv2
 import numpy as np
 import pytest
 
+from markerservo.bench.detect import KNOWN_IDS as KNOWN
+from markerservo.bench.detect import PRESENT
 from markerservo.camera import CameraModel
 from markerservo.markers import Detector
 from markerservo.pose import estimate_poses
 
 TAG_SIZE = 0.065
-KNOWN_IDS = {22, 24, 58, 60, 82, 85, 144, 198, 318, 328, 387}
-# The union of two reference detectors per photo (data README): the tags known present.
-PRESENT = {
-    "test_image.png": {60, 82, 318, 328, 387},
-    "test_image_multiple_01.png": {24, 58, 85, 144},
-    "test_image_multiple_02.png": {22, 24, 85, 144, 198},
-    "test_image_multiple_03.png": {22, 24, 58, 85, 144},
-    "test_image_multiple_04.png": {24, 58, 85, 144, 198},
-    "test_image_multiple_05.png": {22, 24, 85, 198},
-    "test_image_multiple_06.png": {58, 85, 144, 198},
-    "test_image_multiple_07.png": {22, 24, 58, 85, 144, 198},
-    "test_image_multiple_08.png": {85, 144, 198},
-    "test_image_multiple_09.png": {22, 85, 144},
-    "test_image_multiple_10.png": {24, 58, 85, 198},
-}
+# The data README's tables (one copy, shared with `bench detect`): the union of two reference
+# detectors per photo, and every id that exists in the photo set.
+KNOWN_IDS = set(KNOWN)
 K_SINGLE = [336.7755634193813, 0, 333.3575643300718, 0, 336.02729840829176, 212.77376312080065]
 K_MULTI = [338.563277422543, 0, 336.45495347495824, 0, 338.939280638548, 230.486982216255]
 
