@@ -19,6 +19,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from markerservo.bench.apriltag3 import detector as apriltag3_detector
 from markerservo.bench.common import REAL_PHOTOS, facing_pose, render, robot_camera
 from markerservo.bench.results import SuiteOutput, Table, new_figure, save_figure
 from markerservo.markers import Detector, get_dictionary
@@ -83,11 +84,9 @@ def ours(dictionary: str) -> DetectFn:
 
 def apriltag3() -> DetectFn | None:
     """pupil-apriltags with its defaults (tag36h11), or None when it is not installed."""
-    try:
-        import pupil_apriltags
-    except ImportError:
+    det = apriltag3_detector(families="tag36h11", nthreads=1)
+    if det is None:
         return None
-    det = pupil_apriltags.Detector(families="tag36h11", nthreads=1)
 
     def run(img: np.ndarray) -> list[int]:
         gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) if img.ndim == 3 else img

@@ -22,6 +22,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from markerservo.bench.apriltag3 import detector as apriltag3_detector
 from markerservo.bench.common import (
     facing_pose,
     nanmedian,
@@ -55,13 +56,9 @@ def run(quick: bool, out: Path) -> SuiteOutput:
     cam = robot_camera()
     det = Detector(DICT)
     det_refined = Detector(DICT, refine_edges=True)  # our optional edge-fit corners
-    at3 = None
     notes: list[str] = []
-    try:
-        import pupil_apriltags
-
-        at3 = pupil_apriltags.Detector(families="tag36h11", nthreads=1)
-    except ImportError:
+    at3 = apriltag3_detector(families="tag36h11", nthreads=1)
+    if at3 is None:
         notes.append("pupil-apriltags not installed: AprilTag 3 pose skipped")
     fx = Effects(noise_sigma=3.0)
     methods = ("ippe", "iterative", "apriltag3", "ippe_refined")
