@@ -454,7 +454,9 @@ def run(
             rec.set_planned_path(planned)  # the floor frame is the world's
     at_goal = bhv.state in GOAL_STATES
     success = (bool(bhv.success) or (not bhv.done and at_goal)) and not interrupted
-    if bhv.reason:
+    if interrupted:
+        reason = f"interrupted by user at {world.time:.1f} s in state {bhv.state}"
+    elif bhv.reason:
         reason = bhv.reason
     elif at_goal:
         reason = f"holding {bhv.state} at {world.time:.1f} s"
