@@ -90,3 +90,10 @@ def test_marker_sizes_by_id_and_range() -> None:
         MarkerSizes.parse("0.1,x=3")
     with pytest.raises(MarkerServoError):
         MarkerSizes(-1.0)
+
+
+def test_marker_size_default_with_overrides() -> None:
+    s = MarkerSizes.with_overrides(0.1, "74=0.15,55-57=0.04")
+    assert (s.size_for(1), s.size_for(74), s.size_for(55)) == (0.1, 0.15, 0.04)
+    assert MarkerSizes.with_overrides(0.1, "0.2,74=0.15").size_for(3) == 0.2  # a bare number wins
+    assert MarkerSizes.with_overrides(0.08).size_for(9) == 0.08

@@ -125,6 +125,12 @@ class MarkerSizes:
         return float(self.default)
 
     @classmethod
+    def with_overrides(cls, default: float, overrides: str = "") -> MarkerSizes:
+        """A default size plus an override spec ('74=0.15,55-57=0.04'); a bare number in the
+        spec replaces the default (how the ROS nodes' marker_size/marker_sizes combine)."""
+        return cls.parse(f"{default!r},{overrides}" if overrides else default)
+
+    @classmethod
     def parse(cls, spec: str | float) -> MarkerSizes:
         """'0.1' or '0.1,74=0.15,55-57=0.04' (metres)."""
         if isinstance(spec, int | float):

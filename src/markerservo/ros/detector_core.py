@@ -103,10 +103,7 @@ class DetectorConfig:
 
     def sizes(self) -> MarkerSizes:
         """marker_size as the default, marker_sizes on top (a bare number there wins)."""
-        spec = (
-            f"{self.marker_size!r},{self.marker_sizes}" if self.marker_sizes else self.marker_size
-        )
-        return MarkerSizes.parse(spec)
+        return MarkerSizes.with_overrides(self.marker_size, self.marker_sizes)
 
     def resolved_camera_info_topic(self) -> str:
         """``camera/image_raw`` -> ``camera/camera_info`` (image_transport's convention)."""

@@ -147,10 +147,7 @@ class ServoConfig:
         limits_for(self.robot_type)  # an unknown robot fails at start, not at the first image
 
     def sizes(self) -> MarkerSizes:
-        spec = (
-            f"{self.marker_size!r},{self.marker_sizes}" if self.marker_sizes else self.marker_size
-        )
-        return MarkerSizes.parse(spec)
+        return MarkerSizes.with_overrides(self.marker_size, self.marker_sizes)
 
     def T_base_cam(self) -> Mat:
         return camera_pose_to_T(self.camera_pose)
