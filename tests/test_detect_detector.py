@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from synthetic import Placed, pose_facing, render, render_one, test_camera, true_corners
 
+from markerservo.corners import refine_corners_gradient
 from markerservo.errors import MarkerServoError
-from markerservo.markers import Detection, Detector, refine_corners_by_edges
+from markerservo.markers import Detection, Detector
 from markerservo.pose import estimate_pose
 
 T_NEAR = pose_facing(0.03, -0.02, 0.5, roll=0.2, pitch=0.3, yaw=-0.2)
@@ -182,23 +183,23 @@ def test_the_renderer_puts_the_black_edge_where_the_projection_says(z: float) ->
 def test_edge_refinement_removes_the_inward_corner_bias(z: float) -> None:
     T = pose_facing(0.02 * z, -0.01 * z, z, roll=0.5, pitch=0.35, yaw=-0.25)
     img, truth = render_one("DICT_5X5_250", 7, 0.10, T)
-    (sub,) = Detector().detect(img, "gray")
-    (edge,) = Detector(refine_edges=True).detect(img, "gray")
+    (sub,) = Detector(refine_edges=False).detect(img, "gray")  # OpenCV's cornerSubPix
+    (edge,) = Detector().detect(img, "gray")  # the default: corners fitted to the edges
     err_sub = np.linalg.norm(sub.corners - truth, axis=1).max()
     err_edge = np.linalg.norm(edge.corners - truth, axis=1).max()
-    assert err_edge < 0.12
-    assert err_edge < err_sub
+    assert err_edge < 0.08
+    assert err_edge < 0.5 * err_sub
 
 
 def test_edge_refinement_falls_back_when_there_is_no_edge() -> None:
     corners = np.array([[100.0, 100.0], [140.0, 101.0], [139.0, 141.0], [99.0, 140.0]])
     flat = np.full((240, 320), 128, np.uint8)
-    assert np.array_equal(refine_corners_by_edges(flat, corners, 7), corners)
+    assert np.array_equal(refine_corners_gradient(flat, corners), corners)
     tiny = corners[0] + (corners - corners[0]) * 0.05  # a 2-pixel "marker"
-    assert np.array_equal(refine_corners_by_edges(flat, tiny, 7), tiny)
+    assert np.array_equal(refine_corners_gradient(flat, tiny), tiny)
     nan = corners.copy()
     nan[2, 0] = np.nan
-    assert np.array_equal(refine_corners_by_edges(flat, nan, 7), nan, equal_nan=True)
+    assert np.array_equal(refine_corners_gradient(flat, nan), nan, equal_nan=True)
     # At the image border the profiles run off the image: no crash, finite corners.
     img, _ = render_one("DICT_5X5_250", 7, 0.10, pose_facing(0.27, 0.0, 0.5))
     for d in Detector(refine_edges=True).detect(img, "gray"):

@@ -64,7 +64,8 @@ def accuracy(
 
 # (z, max median position error as a fraction of z, max median angle error in degrees)
 LIMITS = [(0.5, 0.003, 0.5), (1.0, 0.008, 1.0), (2.0, 0.015, 3.0)]
-LIMITS_EDGES = [(0.5, 0.001, 0.2), (1.0, 0.002, 0.4), (2.0, 0.005, 1.0)]
+# the default corners (fitted to the edges): 0.0-0.1 / 0.2 / 0.7-1.0 mm, 0.03 / 0.12 / 0.18 deg
+LIMITS_EDGES = [(0.5, 0.0005, 0.1), (1.0, 0.0005, 0.25), (2.0, 0.001, 0.35)]
 
 
 @pytest.mark.parametrize("noise", [0.0, NOISE_SIGMA], ids=["clean", "noisy"])

@@ -40,11 +40,11 @@ def results(real_data: Path) -> dict[str, list]:
     return out
 
 
-def test_at_least_46_of_the_48_known_tags_are_found(results: dict[str, list]) -> None:
+def test_all_48_known_tags_are_found(results: dict[str, list]) -> None:
     total = sum(len(v) for v in PRESENT.values())
     assert total == 48
     found = sum(len(PRESENT[n] & {d.id for d in dets}) for n, dets in results.items())
-    assert found >= 46, f"found {found}/48"
+    assert found == 48, f"found {found}/48"
 
 
 def test_no_false_ids(results: dict[str, list]) -> None:
@@ -99,8 +99,8 @@ def test_detect_command_on_the_photos(real_data: Path, tmp_path: Path) -> None:
 
 
 def test_edge_refinement_on_the_photos(real_data: Path) -> None:
-    det = Detector("apriltag_36h11", refine_edges=True)
-    plain = Detector("apriltag_36h11")
+    det = Detector("apriltag_36h11")  # corners fitted to the edges (the default)
+    plain = Detector("apriltag_36h11", refine_edges=False)
     found, err_edges, err_plain = 0, [], []
     for name, present in PRESENT.items():
         img = cv2.imread(str(real_data / "apriltag" / name))
@@ -108,9 +108,12 @@ def test_edge_refinement_on_the_photos(real_data: Path) -> None:
         assert {d.id for d in dets} <= KNOWN_IDS
         found += len(present & {d.id for d in dets})
         cam = camera_for(name)
-        err_edges += [p.reprojection_error_px for p in estimate_poses(dets, cam, TAG_SIZE)]
+        err_edges += [
+            p.reprojection_error_px for p in estimate_poses(dets, cam, TAG_SIZE, coplanar=False)
+        ]
         err_plain += [
-            p.reprojection_error_px for p in estimate_poses(plain.detect(img), cam, TAG_SIZE)
+            p.reprojection_error_px
+            for p in estimate_poses(plain.detect(img), cam, TAG_SIZE, coplanar=False)
         ]
     assert found >= 46
     # Same tags (refinement moves corners, it never drops a marker) ...

@@ -55,6 +55,32 @@ def test_poses_of_two_dictionaries_match_the_rendered_scene() -> None:
     assert [m["frame"] for m in d["markers"]] == ["marker_7", "marker_apriltag_36h11_3"]
 
 
+def test_backend_apriltag3_gives_the_same_poses() -> None:
+    img = render([ARUCO, APRIL])
+    at3 = _core(dictionaries=["apriltag_36h11"], backend="apriltag3")
+    assert at3.config.backend == "apriltag3"
+    assert at3.detector.backends == {"DICT_APRILTAG_36h11": "apriltag3"}
+    (pose,) = at3.process(img, "gray", "cam", 0.0).poses
+    assert pose.id == 3 and pose.detection.dictionary == "DICT_APRILTAG_36h11"
+    np.testing.assert_allclose(pose.tvec, APRIL.T_cam_marker[:3, 3], atol=0.01)
+    assert math.degrees(angle_between(pose.T_cam_marker[:3, :3], APRIL.T_cam_marker[:3, :3])) < 3
+    # the default (auto) runs both dictionaries, each on the back end auto picks for it
+    auto = _core()
+    assert auto.config.backend == "auto"
+    assert set(auto.detector.backends) == {"DICT_5X5_250", "DICT_APRILTAG_36h11"}
+
+
+def test_a_bad_backend_stops_the_node_at_start_up() -> None:
+    with pytest.raises(MarkerServoError, match=r"'fastest'.*auto, opencv, apriltag3"):
+        params.from_mapping(DetectorConfig, {"backend": "fastest"})
+    with pytest.raises(MarkerServoError, match="'backend' must be str"):
+        params.from_mapping(DetectorConfig, {"backend": 3})
+    # a back end that cannot decode a configured dictionary: when the core is built
+    with pytest.raises(MarkerServoError, match=r"DICT_5X5_250.*use backend opencv or auto"):
+        _core(backend="apriltag3")
+    assert "backend" in [row[0] for row in params.help_table(DetectorConfig)]
+
+
 def test_id_filter_and_color_orders() -> None:
     core = _core(ids=[3])
     gray = render([ARUCO, APRIL])
@@ -213,10 +239,12 @@ def test_declare_parameters_on_a_real_node() -> None:
             Parameter("ids", value=[4, 5]),
             Parameter("dictionaries", value=["5X5_250", "apriltag_36h11"]),
             Parameter("marker_size", value=0.12),
+            Parameter("backend", value="opencv"),
         ]
         node = rclpy.create_node("decl", context=ctx, parameter_overrides=overrides)
         cfg = params.declare(node, DetectorConfig)
         assert cfg.ids == (4, 5) and cfg.dictionaries == ("5X5_250", "apriltag_36h11")
+        assert cfg.backend == "opencv"
         assert cfg.marker_size == 0.12 and cfg.dock_marker_id == -1 and cfg.ids is not None
         assert node.get_parameter("image_topic").value == "camera/image_raw"
         node.destroy_node()

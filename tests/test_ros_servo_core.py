@@ -149,6 +149,22 @@ def test_shutdown_sends_zero_and_ignores_later_images() -> None:
     assert c.state(1.2)["state"] == "SHUTDOWN"
 
 
+def test_backend_parameter_reaches_the_detector_and_is_checked_at_start() -> None:
+    tag = render([Placed("DICT_APRILTAG_36h11", 0, 0.10, pose_facing(-0.3, 0.0, 1.0))], CAM)
+    c = core(dictionaries=("tag36h11",), backend="apriltag3")
+    assert c.detector.backends == {"DICT_APRILTAG_36h11": "apriltag3"}
+    cmds = [c.on_image(tag, "gray", 10 + i / 30, 10 + i / 30).command for i in range(30)]
+    assert all(k is not None for k in cmds) and cmds[-1] is not None
+    assert cmds[-1].v > 0.05 and cmds[-1].w > 0.05  # it sees the tag: forward, turning left
+    assert c.behavior.state == "TRACK"
+    assert ServoConfig().backend == "auto"
+    assert core().detector.backends == {"DICT_5X5_250": "opencv"}  # ArUco: only OpenCV
+    with pytest.raises(MarkerServoError, match=r"'gpu'.*auto, opencv, apriltag3"):
+        ServoConfig(backend="gpu")
+    with pytest.raises(MarkerServoError, match=r"DICT_5X5_250.*use backend opencv or auto"):
+        core(backend="apriltag3")  # the default dictionary is not an AprilTag family
+
+
 def test_no_camera_and_wrong_resolution_are_reported_not_raised() -> None:
     c = ServoCore(ServoConfig())
     step = c.on_image(AHEAD, "gray", 0.0, 0.0)

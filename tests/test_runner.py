@@ -90,3 +90,29 @@ def test_view_without_a_display_is_one_clear_line(
     assert code == 1
     assert "needs a display" in err and "Traceback" not in err
     assert not (tmp_path / "events.jsonl").exists()
+
+
+def test_backend_reaches_the_runs_detector(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from markerservo.cli import main
+    from markerservo.errors import MarkerServoError
+
+    # the chase scene with its marker as a tag36h11, detected by AprilTag 3
+    tag = {"id": 0, "size": 0.10, "dictionary": "tag36h11",
+           "upright": {"x": 0.61, "y": 0.21, "z": 0.10, "facing_deg": 195}}  # fmt: skip
+    cfg = RunConfig("chase", "chase", duration=2.0, out_dir=None, video=False,
+                    scene_overrides={"markers": [tag]}, backend="apriltag3")  # fmt: skip
+    m = run(cfg).metrics
+    assert m["camera_frames"] == 60 and m["camera_detection_rate"] > 0.9
+    # the chase scene's 5X5_250 marker cannot run on AprilTag 3: an error before any output
+    out = tmp_path / "run"
+    with pytest.raises(MarkerServoError, match=r"DICT_5X5_250.*use backend opencv or auto"):
+        run(RunConfig("chase", "chase", duration=2.0, out_dir=out, backend="apriltag3"))
+    assert not out.exists()
+    assert main(["sim", "chase", "--backend", "quick", "--out", str(out), "--no-video"]) == 1
+    err = capsys.readouterr().err
+    assert "auto, opencv, apriltag3" in err and err.startswith("error:") and err.count("\n") == 1
+    assert not out.exists()
+    assert main(["sim", "chase", "--help"]) == 0
+    assert "--backend" in capsys.readouterr().out

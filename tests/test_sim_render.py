@@ -64,7 +64,7 @@ def test_detector_finds_true_corners(make, zrange) -> None:
     errs = []
     for k, T in enumerate(random_poses(12, seed=3, zrange=zrange)):
         img = render_marker(cam, T, 17 + k, 0.10)
-        found = det.detect(img)
+        found = det.detect(img, camera=cam)  # the lens: edges are fitted undistorted
         assert [d.id for d in found] == [17 + k]
         errs.append(rms(found[0].corners, marker_corners(cam, T, 0.10)))
     assert max(errs) < 0.5, errs

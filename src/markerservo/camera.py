@@ -159,6 +159,11 @@ class CameraModel:
             "dist": self.dist.tolist(),
         }
 
+    @property
+    def distorted(self) -> bool:
+        """True for a fisheye or any non-zero distortion coefficient."""
+        return self.model == "fisheye" or bool(np.any(self.dist != 0))
+
     # --- geometry -----------------------------------------------------------------
     def project(self, points_cam: NDArray[Any]) -> FloatArray:
         """Project Nx3 points in the optical frame to Nx2 pixels (distortion applied).

@@ -1,7 +1,9 @@
 """Fiducial dictionaries by the names people type, and the marker Detector.
 
-OpenCV's ArucoDetector does the work (it decodes ArUco and AprilTag families alike);
-this module adds names, input checking, several dictionaries in one pass and an id filter.
+Two back ends do the work: OpenCV's ArucoDetector (every ArUco and AprilTag family) and
+AprilTag 3 (pupil-apriltags: tag36h11, tag25h9, tag16h5; ``markerservo.apriltag3``).
+This module adds names, input checking, several dictionaries in one pass, the choice of
+back end per dictionary (``resolve_backend``) and an id filter.
 """
 
 from __future__ import annotations
@@ -15,8 +17,14 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from markerservo.apriltag3 import FAMILIES as APRILTAG3_FAMILIES
+from markerservo.apriltag3 import AprilTagOptions, FamilyDetector
+from markerservo.camera import CameraModel
+from markerservo.corners import refine_corners_gradient
 from markerservo.errors import MarkerServoError
+from markerservo.roi import SmallMarkerPass, second_look
 
+FloatArray = NDArray[np.float64]
 ColorOrder = Literal["bgr", "rgb", "gray", "bgra", "rgba"]
 
 DEFAULT_DICTIONARY = "DICT_5X5_250"  # seed 000
@@ -120,6 +128,46 @@ def marker_image(
     return np.asarray(img, dtype=np.uint8)
 
 
+Backend = Literal["auto", "opencv", "apriltag3"]
+ResolvedBackend = Literal["opencv", "apriltag3"]
+BACKENDS: tuple[Backend, ...] = ("auto", "opencv", "apriltag3")
+
+# The back end "auto" runs each dictionary on; a dictionary not listed runs on "opencv".
+# measured in bench real: (placeholder, to be set from the real-photo measurements; until
+# then every dictionary runs on OpenCV). Only APRILTAG3_FAMILIES may say "apriltag3".
+AUTO_BACKEND: dict[str, ResolvedBackend] = {
+    "DICT_APRILTAG_36h11": "opencv",
+    "DICT_APRILTAG_25h9": "opencv",
+    "DICT_APRILTAG_16h5": "opencv",
+}
+
+
+def check_backend(backend: str) -> Backend:
+    """``backend`` if it is one of BACKENDS, else a MarkerServoError listing them."""
+    for b in BACKENDS:
+        if backend == b:
+            return b
+    raise MarkerServoError(
+        f"unknown detection back end {backend!r}; valid values: {', '.join(BACKENDS)}"
+    )
+
+
+def resolve_backend(backend: str, dictionary: str) -> ResolvedBackend:
+    """The back end that decodes ``dictionary``: "auto" picks per family the one that
+    measured best on real photos (AUTO_BACKEND; measured in bench real: placeholder, OpenCV
+    for every dictionary for now); "apriltag3" only for the families AprilTag 3 decodes."""
+    b = check_backend(backend)
+    name = canonical_dictionary_name(dictionary)
+    if b == "auto":
+        return AUTO_BACKEND.get(name, "opencv")
+    if b == "apriltag3" and name not in APRILTAG3_FAMILIES:
+        raise MarkerServoError(
+            f"backend apriltag3 cannot decode {name} (it decodes "
+            f"{', '.join(APRILTAG3_FAMILIES)}); use backend opencv or auto"
+        )
+    return b
+
+
 @dataclass(frozen=True, eq=False)
 class Detection:
     """One detected marker: corners in pixels, OpenCV order TL, TR, BR, BL."""
@@ -149,9 +197,16 @@ class Detection:
 
 
 def default_parameters() -> cv2.aruco.DetectorParameters:
-    """OpenCV parameters tuned for servoing: sub-pixel corners, small and far markers."""
+    """OpenCV parameters tuned for servoing: sub-pixel corners (the start of the Detector's
+    edge fit, which wants them within a fraction of a pixel), small and far markers."""
     p = cv2.aruco.DetectorParameters()
     p.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    # Up to 80 % of the bits the dictionary can correct (OpenCV: 60 %). Far tags lose a bit
+    # or two to blur and JPEG: on the hallway photos 0.6 finds 227 of 236, 0.8 finds 230;
+    # no false id on 2,200 frames of real photos and blurred noise in any of the 5X5, 6X6,
+    # ARUCO_ORIGINAL and 36h10/36h11 dictionaries (weak ones, 4X4_1000 and 16h5, give
+    # false ids at either rate).
+    p.errorCorrectionRate = 0.8
     p.cornerRefinementWinSize = 5
     p.cornerRefinementMaxIterations = 30
     p.cornerRefinementMinAccuracy = 0.01
@@ -170,9 +225,9 @@ def default_parameters() -> cv2.aruco.DetectorParameters:
         # tests/test_detect_pose_accuracy.py) and finds the same tags in the real photos.
         p.relativeCornerRefinmentWinSize = 0.5
     # Bits are read from the marker warped to this many pixels per cell. OpenCV's 4 aliases
-    # small, blurred tags: with 6 the real AprilTag photos give 48/48 known tags (47 with 4),
-    # no false ids, for ~4 % more time.
-    p.perspectiveRemovePixelPerCell = 6
+    # small, blurred tags: with 6 the real AprilTag photos give 48/48 known tags (47 with 4);
+    # 8 finds 230 of the 236 hallway sightings (229 with 6), no false ids.
+    p.perspectiveRemovePixelPerCell = 8
     return p
 
 
@@ -214,97 +269,34 @@ def to_gray(image: NDArray[Any], color: ColorOrder = "bgr") -> NDArray[np.uint8]
     return np.asarray(cv2.cvtColor(image, code))
 
 
-_EDGE_STEP_PX = 0.25  # profile sampling step across an edge
-
-
-def refine_corners_by_edges(
-    gray: NDArray[np.uint8], corners: NDArray[Any], modules: int
-) -> NDArray[np.float64]:
-    """Corners as intersections of the four black-square edges fitted to sub-pixel edge points.
-
-    Why: cornerSubPix (OpenCV's SUBPIX refinement) looks at the corner itself, where lens
-    blur rounds the black square; its corners sit 0.2-0.7 px inside the true ones and the
-    pose comes out too far (about 1 % at 2 m for a 25 px marker). Straight edge segments
-    away from the corners are unaffected by that rounding: along each edge (middle 70 %)
-    the intensity profile across the edge is sampled, the crossing of the level halfway
-    between the black border and the white quiet zone is the edge point (unbiased for any
-    symmetric blur), a robust line is fitted per edge and adjacent lines are intersected.
-
-    ``corners`` TL, TR, BR, BL (clockwise in the image); ``modules`` = bits + 2 border
-    modules across the black square. Falls back to the given corners whenever an edge has
-    too little contrast or the result moves a corner further than half a module.
-    """
-    c = np.asarray(corners, dtype=np.float64).reshape(4, 2)
-    nxt = np.roll(c, -1, axis=0)
-    length = np.linalg.norm(nxt - c, axis=1)
-    if not np.all(np.isfinite(c)) or np.any(length < 4.0):
-        return c
-    module = float(length.mean()) / modules
-    half = float(np.clip(0.5 * module, 1.0, 5.0))  # stay inside the 1-module black border
-    offs = np.arange(-half, half + 1e-9, _EDGE_STEP_PX)
-    n_along = int(np.clip(length.max() / 1.5, 6, 48))
-    t = np.linspace(0.15, 0.85, n_along)
-    d = (nxt - c) / length[:, None]
-    normal = np.stack([d[:, 1], -d[:, 0]], axis=1)  # outward for clockwise corners (y down)
-    base = c[:, None, :] + t[None, :, None] * (nxt - c)[:, None, :]  # (4, n, 2)
-    pts = base[:, :, None, :] + offs[None, None, :, None] * normal[:, None, None, :]
-    k = offs.size
-    map_x = pts[..., 0].reshape(4 * n_along, k).astype(np.float32)
-    map_y = pts[..., 1].reshape(4 * n_along, k).astype(np.float32)
-    prof = cv2.remap(gray, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    prof = prof.astype(np.float64)
-    q = max(1, k // 4)
-    dark, bright = prof[:, :q].mean(axis=1), prof[:, -q:].mean(axis=1)
-    level = 0.5 * (dark + bright)
-    above = prof >= level[:, None]
-    rising = ~above[:, :-1] & above[:, 1:]
-    dist = np.where(rising, np.abs(offs[:-1])[None, :], np.inf)  # crossing nearest the guess
-    j = np.argmin(dist, axis=1)
-    rows = np.arange(4 * n_along)
-    p0, p1 = prof[rows, j], prof[rows, j + 1]
-    ok = np.isfinite(dist[rows, j]) & (bright - dark > 10.0) & (p1 > p0)
-    frac = (level - p0) / np.where(p1 > p0, p1 - p0, 1.0)
-    edge_pts = base.reshape(-1, 2) + (offs[j] + frac * _EDGE_STEP_PX)[:, None] * np.repeat(
-        normal, n_along, axis=0
-    )
-    lines = []
-    for e in range(4):
-        sel = ok[e * n_along : (e + 1) * n_along]
-        if int(sel.sum()) < 3:
-            return c
-        pts_e = edge_pts[e * n_along : (e + 1) * n_along][sel].astype(np.float32)
-        vx, vy, x0, y0 = cv2.fitLine(pts_e, cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
-        lines.append((np.array([x0, y0], dtype=np.float64), np.array([vx, vy], dtype=np.float64)))
-    out = np.empty((4, 2))
-    for e in range(4):  # corner e joins edge e-1 (into it) and edge e (out of it)
-        (pa, va), (pb, vb) = lines[e - 1], lines[e]
-        den = va[0] * -vb[1] + vb[0] * va[1]
-        if abs(den) < 1e-6:
-            return c
-        r = pb - pa
-        sa = (r[0] * -vb[1] + vb[0] * r[1]) / den
-        out[e] = pa + sa * va
-    if np.max(np.linalg.norm(out - c, axis=1)) > max(1.5, 0.5 * module):
-        return c
-    return out
-
-
 @dataclass
 class Detector:
     """Find markers of one or more dictionaries in an image.
 
     >>> Detector("DICT_5X5_250").detect(image)            # doctest: +SKIP
     >>> Detector(["5X5_250", "apriltag_36h11"], ids=[0, 74])  # doctest: +SKIP
+    >>> Detector("apriltag_36h11", backend="apriltag3")   # doctest: +SKIP
 
-    ``refine_edges=True`` re-fits each marker's corners to its edges
-    (``refine_corners_by_edges``): corner bias 0.2-0.3 px -> < 0.1 px, 2 m pose error
-    ~20 mm -> ~2 mm on rendered markers, for roughly 0.3 ms per marker.
+    ``backend``: "opencv" (ArucoDetector with ``parameters``), "apriltag3" (pupil-apriltags
+    with ``apriltag`` options; AprilTag families only) or "auto" (per dictionary, see
+    ``resolve_backend``); ``backends`` says which one each dictionary runs on. Corners mean
+    the same either way (TL, TR, BR, BL, OpenCV's pixel centres).
+
+    ``refine_edges`` (default) re-fits each marker's corners to the gradient maxima along
+    its four edges (``markerservo.corners``), whichever back end found them: on rendered
+    markers at 2 m the pose error falls from ~20 mm to ~1 mm, on the real hallway photos
+    the median rotation inconsistency from 11 to ~4 degrees, for ~0.1 ms per marker.
+    ``small_markers`` re-reads small quads OpenCV rejected in 2x upsampled crops
+    (``markerservo.roi``; None turns it off): far tags of 15-40 px that it cannot read.
     """
 
     dictionaries: str | Sequence[str] = DEFAULT_DICTIONARY
     ids: Iterable[int] | None = None
     parameters: cv2.aruco.DetectorParameters | None = None
-    refine_edges: bool = False
+    refine_edges: bool = True
+    small_markers: SmallMarkerPass | None = field(default_factory=SmallMarkerPass)
+    backend: Backend = "auto"
+    apriltag: AprilTagOptions | None = None
     names: tuple[str, ...] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -314,41 +306,68 @@ class Detector:
         if not dicts:
             raise MarkerServoError("give at least one marker dictionary")
         self.names = tuple(dict.fromkeys(canonical_dictionary_name(d) for d in dicts))
+        if self.apriltag is not None and not isinstance(self.apriltag, AprilTagOptions):
+            raise MarkerServoError(
+                f"apriltag must be AprilTagOptions, got {type(self.apriltag).__name__}"
+            )
+        self._backends: dict[str, ResolvedBackend] = {
+            n: resolve_backend(self.backend, n) for n in self.names
+        }
+        self._order = {n: k for k, n in enumerate(self.names)}
         self._allowed = None if self.ids is None else frozenset(int(i) for i in self.ids)
         params = self.parameters if self.parameters is not None else default_parameters()
-        self._detector = cv2.aruco.ArucoDetector(get_dictionary(self.names[0]), params)
-        self._multi = len(self.names) > 1 and hasattr(self._detector, "detectMarkersMultiDict")
-        if self._multi:
-            self._detector.setDictionaries([get_dictionary(n) for n in self.names])
-        self._singles = [cv2.aruco.ArucoDetector(get_dictionary(n), params) for n in self.names]
+        self._cv_names = tuple(n for n in self.names if self._backends[n] == "opencv")
+        self._cv = _OpenCVReader(self._cv_names, params) if self._cv_names else None
+        # A crop holds one candidate at ~45 % of its width: contours much smaller than that
+        # are not worth decoding (OpenCV's rate is perimeter / the image's longer side).
+        crop_params = _copy_parameters(params)
+        crop_params.minMarkerPerimeterRate = max(params.minMarkerPerimeterRate, 0.8)
+        self._cv_crop = _OpenCVReader(self._cv_names, crop_params) if self._cv_names else None
+        self._at3 = {
+            n: FamilyDetector(n, self.apriltag)
+            for n in self.names
+            if self._backends[n] == "apriltag3"
+        }
         border = int(params.markerBorderBits)
-        self._modules = {n: marker_bits(n) + 2 * border for n in self.names}
+        self._modules = {
+            n: marker_bits(n) + 2 * (border if self._backends[n] == "opencv" else 1)
+            for n in self.names
+        }
 
-    def detect(self, image: NDArray[Any], color: ColorOrder = "bgr") -> list[Detection]:
-        """Detections sorted by (dictionary, id). ``color`` says how to read 3/4 channels."""
+    @property
+    def backends(self) -> dict[str, ResolvedBackend]:
+        """The back end each dictionary runs on, in dictionary order."""
+        return dict(self._backends)
+
+    def detect(
+        self, image: NDArray[Any], color: ColorOrder = "bgr", camera: CameraModel | None = None
+    ) -> list[Detection]:
+        """Detections sorted by (dictionary, id). ``color`` says how to read 3/4 channels;
+        ``camera`` (its lens) lets the edge fit undistort the edges of a fisheye or strongly
+        distorting lens, where they are curved in the image."""
         gray = to_gray(image, color)
+        found: list[tuple[str, int, FloatArray]] = []
+        if self._cv is not None and self._cv_crop is not None:
+            first, rejected = self._cv.read(gray)
+            found += first
+            if self.small_markers is not None and rejected:
+                modules = max(self._modules[n] for n in self._cv_names)
+                crop_reader = self._cv_crop
+                found += second_look(
+                    gray, lambda crop: crop_reader.read(crop)[0], [q for *_, q in first],
+                    rejected, modules, self.small_markers,
+                )  # fmt: skip
+        for name, at3 in self._at3.items():
+            found += [(name, i, q) for i, q in at3.detect(gray)]
         out: list[Detection] = []
-        if self._multi:
-            corners, ids, _rej, dict_idx = self._detector.detectMarkersMultiDict(gray)
-            if ids is not None:
-                for c, i, k in zip(corners, ids.ravel(), np.asarray(dict_idx).ravel(), strict=True):
-                    self._append(out, int(i), self.names[int(k)], c)
-        else:
-            for name, det in zip(self.names, self._singles, strict=True):
-                corners, ids, _rej = det.detectMarkers(gray)
-                if ids is not None:
-                    for c, i in zip(corners, ids.ravel(), strict=True):
-                        self._append(out, int(i), name, c)
-        out.sort(key=lambda d: (self.names.index(d.dictionary), d.id))
-        if self.refine_edges:
-            out = [
-                Detection(
-                    d.id,
-                    d.dictionary,
-                    refine_corners_by_edges(gray, d.corners, self._modules[d.dictionary]),
-                )
-                for d in out
-            ]
+        for name, marker_id, corners in found:
+            self._append(out, marker_id, name, corners)
+        out.sort(key=lambda d: (self._order[d.dictionary], d.id))
+        if self.refine_edges and out:
+            refined = refine_corners_gradient(
+                gray, np.stack([d.corners for d in out]), camera=camera
+            )
+            out = [Detection(d.id, d.dictionary, q) for d, q in zip(out, refined, strict=True)]
         return out
 
     def _append(
@@ -357,3 +376,45 @@ class Detector:
         if self._allowed is not None and marker_id not in self._allowed:
             return
         out.append(Detection(marker_id, name, np.asarray(corners, dtype=np.float64).reshape(4, 2)))
+
+
+def _copy_parameters(p: cv2.aruco.DetectorParameters) -> cv2.aruco.DetectorParameters:
+    q = cv2.aruco.DetectorParameters()
+    for name in dir(p):
+        if not name.startswith("_") and not callable(getattr(p, name)):
+            setattr(q, name, getattr(p, name))
+    return q
+
+
+class _OpenCVReader:
+    """OpenCV's ArucoDetector for one or more dictionaries (one pass where OpenCV >= 4.10
+    has detectMarkersMultiDict, else one pass per dictionary)."""
+
+    def __init__(self, names: Sequence[str], params: cv2.aruco.DetectorParameters) -> None:
+        self.names = tuple(names)
+        self._one = cv2.aruco.ArucoDetector(get_dictionary(self.names[0]), params)
+        self._multi = len(self.names) > 1 and hasattr(self._one, "detectMarkersMultiDict")
+        if self._multi:
+            self._one.setDictionaries([get_dictionary(n) for n in self.names])
+        self._singles = [cv2.aruco.ArucoDetector(get_dictionary(n), params) for n in self.names]
+
+    def read(
+        self, gray: NDArray[np.uint8]
+    ) -> tuple[list[tuple[str, int, FloatArray]], list[NDArray[Any]]]:
+        """The markers found (dictionary, id, corners) and the rejected candidates."""
+        out: list[tuple[str, int, FloatArray]] = []
+        rejected: list[NDArray[Any]] = []
+        if self._multi:
+            corners, ids, rej, dict_idx = self._one.detectMarkersMultiDict(gray)
+            rejected += list(rej)
+            if ids is not None:
+                for c, i, k in zip(corners, ids.ravel(), np.asarray(dict_idx).ravel(), strict=True):
+                    out.append((self.names[int(k)], int(i), np.asarray(c, np.float64).reshape(4, 2)))
+            return out, rejected
+        for name, det in zip(self.names, self._singles, strict=True):
+            corners, ids, rej = det.detectMarkers(gray)
+            rejected += list(rej)
+            if ids is not None:
+                for c, i in zip(corners, ids.ravel(), strict=True):
+                    out.append((name, int(i), np.asarray(c, np.float64).reshape(4, 2)))
+        return out, rejected

@@ -30,7 +30,7 @@ from markerservo.behaviors import Behavior, make_behavior
 from markerservo.camera import CameraModel
 from markerservo.control.limits import Limiter, RobotLimits, limits_for
 from markerservo.errors import MarkerServoError
-from markerservo.markers import Detector
+from markerservo.markers import Detector, check_backend
 from markerservo.messages import Command, Observation, Odometry
 from markerservo.perception import Perception
 from markerservo.pose import MarkerSizes, inv, rot_z, se3, wrap_angle, yaw_of
@@ -61,6 +61,7 @@ class RunConfig:
     # duration, e.g. to watch a moving marker being followed).
     settle_s: float | None = 2.0
     tracker: bool = False  # smooth poses, reject ID glitches and flips (markerservo.tracking)
+    backend: str = "auto"  # detection back end: auto | opencv | apriltag3 (markers.Detector)
     view: bool = False  # live window (needs a display)
     record: Path | None = None  # also write images, poses and commands as ROS 2 MCAP
 
@@ -121,22 +122,22 @@ class RunResult:
 ProgressFn = Callable[[float, str], None]
 
 
-def _perception_for(world: World, camera: str) -> Perception:
+def _perception_for(world: World, camera: str, backend: str = "auto") -> Perception:
     """The robot's perception: its camera and the marker sizes the user printed."""
     cam = world.cameras[camera]
     if cam.T_base_cam is None:
         raise MarkerServoError(f"camera {camera!r} is not on the robot; pick an onboard camera")
-    detector, sizes = _detector_for(world)
+    detector, sizes = _detector_for(world, backend)
     return Perception(cam.model, detector, sizes, np.asarray(cam.T_base_cam))
 
 
-def _detector_for(world: World) -> tuple[Detector, MarkerSizes]:
+def _detector_for(world: World, backend: str = "auto") -> tuple[Detector, MarkerSizes]:
     markers = world.scene.markers
     dictionaries = sorted({m.dictionary for m in markers}) or ["DICT_5X5_250"]
     sizes = MarkerSizes(
         default=markers[0].size if markers else 0.1, by_id={m.id: m.size for m in markers}
     )
-    return Detector(dictionaries), sizes
+    return Detector(dictionaries, backend=check_backend(backend)), sizes
 
 
 def _behavior_camera(world: World, bhv: Behavior[Any]) -> str:
@@ -295,10 +296,10 @@ def run(
         if callable(set_camera):
             set_camera(model, T_world_cam)
         # Fixed camera: marker poses in base_link mean nothing; detections are only drawn.
-        detector, sizes = _detector_for(world)
+        detector, sizes = _detector_for(world, config.backend)
         perception = Perception(model, detector, sizes, np.eye(4))
     else:
-        perception = _perception_for(world, camera_name)
+        perception = _perception_for(world, camera_name, config.backend)
     needs_image = bool(getattr(bhv, "needs_image", False))
     robot_type = world.robot(world.controlled).spec.type
     limiter = Limiter(limits_for(robot_type))

@@ -108,9 +108,19 @@ def _make_command(behavior: str) -> Any:
         tracker: Annotated[
             bool, typer.Option(help="Smooth poses; reject ID glitches and pose flips.")
         ] = False,
+        backend: Annotated[
+            str,
+            typer.Option(
+                metavar="auto|opencv|apriltag3",
+                help="Detection back end: opencv, apriltag3 (AprilTag families only) or "
+                "auto (per family the one that measured best on real photos).",
+            ),
+        ] = "auto",
     ) -> None:
+        from markerservo.markers import check_backend
         from markerservo.runner import RunConfig
 
+        check_backend(backend)  # one line before the progress bar, not under it
         cfg = RunConfig(
             behavior=behavior,
             scene=scene or DEFAULT_SCENES.get(behavior, "chase"),
@@ -122,6 +132,7 @@ def _make_command(behavior: str) -> Any:
             params=parse_params(param),
             settle_s=None if full_duration else 2.0,
             tracker=tracker,
+            backend=backend,
             view=view,
             record=record,
         )

@@ -19,7 +19,13 @@ from numpy.typing import NDArray
 from markerservo.camera import CameraModel
 from markerservo.draw import draw_detections
 from markerservo.errors import MarkerServoError
-from markerservo.markers import DEFAULT_DICTIONARY, ColorOrder, Detection, Detector
+from markerservo.markers import (
+    DEFAULT_DICTIONARY,
+    ColorOrder,
+    Detection,
+    Detector,
+    check_backend,
+)
 from markerservo.perception import Perception
 from markerservo.pose import MarkerPose, MarkerSizes, se3
 
@@ -41,6 +47,13 @@ class DetectorConfig:
         default=(DEFAULT_DICTIONARY,),
         metadata={
             "help": "marker dictionaries, several at once (e.g. [DICT_5X5_250, apriltag_36h11])"
+        },
+    )
+    backend: str = field(
+        default="auto",
+        metadata={
+            "help": "detection back end: auto (per family the one that measured best on real "
+            "photos) | opencv | apriltag3 (AprilTag 3; tag36h11, tag25h9, tag16h5 only)"
         },
     )
     marker_size: float = field(
@@ -91,6 +104,7 @@ class DetectorConfig:
     )
 
     def __post_init__(self) -> None:
+        check_backend(self.backend)
         if self.dock_frame not in ("nav2", "marker"):
             raise MarkerServoError(
                 f"dock_frame must be 'nav2' or 'marker', got {self.dock_frame!r}"
@@ -153,7 +167,11 @@ class DetectorCore:
 
     def __init__(self, config: DetectorConfig, camera: CameraModel | None = None) -> None:
         self.config = config
-        self.detector = Detector(list(config.dictionaries), ids=config.ids or None)
+        self.detector = Detector(
+            list(config.dictionaries),
+            ids=config.ids or None,
+            backend=check_backend(config.backend),
+        )
         self.sizes = config.sizes()
         self.fixed_camera = bool(config.camera_file)
         if config.camera_file:
@@ -223,7 +241,7 @@ class DetectorCore:
             sizes=self.sizes,
             max_reprojection_error_px=self.config.max_reprojection_error_px,
         )
-        detections = self.detector.detect(image, color)
+        detections = self.detector.detect(image, color, cam)
         poses = perception.poses(detections)
         names = tuple(self.frame_name(p.detection) for p in poses)
         return DetectorOutput(

@@ -31,7 +31,7 @@ from markerservo.behaviors import Behavior, make_behavior
 from markerservo.camera import CameraModel
 from markerservo.control.limits import Limiter, limits_for
 from markerservo.errors import MarkerServoError
-from markerservo.markers import DEFAULT_DICTIONARY, ColorOrder, Detector
+from markerservo.markers import DEFAULT_DICTIONARY, ColorOrder, Detector, check_backend
 from markerservo.messages import Command, Observation, Odometry
 from markerservo.perception import Perception
 from markerservo.pose import R_BASE_OPTICAL, MarkerSizes, rot_x, rot_y, rot_z, se3
@@ -64,6 +64,13 @@ class ServoConfig:
     )
     dictionaries: tuple[str, ...] = field(
         default=(DEFAULT_DICTIONARY,), metadata={"help": "marker dictionaries"}
+    )
+    backend: str = field(
+        default="auto",
+        metadata={
+            "help": "detection back end: auto (per family the one that measured best on real "
+            "photos) | opencv | apriltag3 (AprilTag 3; tag36h11, tag25h9, tag16h5 only)"
+        },
     )
     marker_size: float = field(
         default=0.10, metadata={"help": "default marker edge (black square), metres"}
@@ -133,6 +140,7 @@ class ServoConfig:
     )
 
     def __post_init__(self) -> None:
+        check_backend(self.backend)
         if len(self.camera_pose) != 6:
             raise MarkerServoError(
                 f"camera_pose needs 6 numbers x y z roll pitch yaw, got {list(self.camera_pose)}"
@@ -224,7 +232,7 @@ class ServoCore:
         self.config = config
         self.behavior: Behavior[Any] = make_behavior(config.behavior, **(behavior_params or {}))
         self.limiter = Limiter(limits_for(config.robot_type))
-        self.detector = Detector(list(config.dictionaries))
+        self.detector = Detector(list(config.dictionaries), backend=check_backend(config.backend))
         self.tracker = MarkerTracker() if config.tracker else None
         self.sizes = config.sizes()
         self.T_base_cam = config.T_base_cam()
