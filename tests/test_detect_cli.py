@@ -196,3 +196,45 @@ def test_a_webcam_that_is_not_there(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["detect", "97"]) == 1  # an all-digit SOURCE is a webcam index
     err = capsys.readouterr().err
     assert "webcam 97" in err and "no frame could be read" in err
+
+
+def test_backend_apriltag3_on_the_real_photos_finds_only_their_tags(
+    real_data: Path, tmp_path: Path
+) -> None:
+    from markerservo.bench.detect import PRESENT
+
+    out = tmp_path / "at3.jsonl"
+    folder = real_data / "apriltag"
+    args = ["detect", str(folder), "--dict", "tag36h11", "--json", str(out)]
+    assert main([*args, "--backend", "apriltag3"]) == 0
+    recs = {Path(r["source"]).name: r["detections"] for r in read_jsonl(out)}
+    assert set(recs) >= set(PRESENT)
+    found = 0
+    for name, present in PRESENT.items():
+        ids = [d["id"] for d in recs[name]]
+        assert set(ids) <= present, f"{name}: ids {sorted(set(ids) - present)} are not there"
+        assert len(ids) == len(set(ids))
+        assert all(d["dictionary"] == "DICT_APRILTAG_36h11" for d in recs[name])
+        found += len(ids)
+    assert found >= 30  # of the 48 (AprilTag 3's defaults find 34; OpenCV 47-48)
+
+
+def test_backend_errors_are_one_line(shots: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    img = str(shots / "b.png")
+    assert main(["detect", img, "--backend", "apriltag3", "--dict", "5X5_250"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "DICT_5X5_250" in err and "opencv or auto" in err
+    assert main(["detect", img, "--backend", "fast"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "'fast'" in err and "auto, opencv, apriltag3" in err
+    assert main(["detect", img, "--backend", "opencv", "--json", "-"]) == 0
+    assert [d["id"] for d in json.loads(capsys.readouterr().out)["detections"]] == [3]
+
+
+def test_backend_is_documented_in_help(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("COLUMNS", "160")  # rich wraps long metavars at 80 columns
+    assert main(["detect", "--help"]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "--backend" in out and "auto|opencv|apriltag3" in out

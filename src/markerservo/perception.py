@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from markerservo.camera import CameraModel
+from markerservo.coplanar import CoplanarConfig, resolve
 from markerservo.errors import MarkerServoError
 from markerservo.markers import DEFAULT_DICTIONARY, ColorOrder, Detection, Detector
 from markerservo.messages import MarkerObservation, Observation, Odometry
@@ -57,9 +58,12 @@ class Perception:
     sizes: MarkerSizes = field(default_factory=MarkerSizes)
     T_base_cam: NDArray[np.float64] = field(default_factory=lambda: DEFAULT_T_BASE_CAM.copy())
     max_reprojection_error_px: float = 3.0
+    coplanar: CoplanarConfig = field(default_factory=CoplanarConfig)
 
     def poses(self, detections: Sequence[Detection]) -> list[MarkerPose]:
-        """Poses for detections; degenerate or NaN ones are dropped, never passed on."""
+        """Poses for detections; degenerate or NaN ones are dropped, never passed on. The
+        markers of the frame then choose each other's IPPE branch and share plane normals
+        (``markerservo.coplanar``; ``coplanar=CoplanarConfig(enabled=False)`` turns it off)."""
         out = []
         for d in detections:
             try:
@@ -74,7 +78,7 @@ class Perception:
             ):
                 continue
             out.append(p)
-        return out
+        return resolve(out, self.coplanar)
 
     def perceive(
         self,
@@ -84,7 +88,7 @@ class Perception:
         color: ColorOrder = "bgr",
     ) -> Percept:
         """Detect, estimate poses and build the behaviour's Observation for one frame."""
-        detections = self.detector.detect(image, color)
+        detections = self.detector.detect(image, color, self.camera)
         poses = self.poses(detections)
         markers = tuple(to_observation(p, self.camera, self.T_base_cam, t) for p in poses)
         obs = Observation(

@@ -164,7 +164,12 @@ def marker_object_points(size: float) -> Mat:
 
 @dataclass(frozen=True, eq=False)
 class MarkerPose:
-    """A detection with its pose. ``alternative`` is IPPE's other (ambiguous) solution."""
+    """A detection with its pose. ``alternative`` is IPPE's other (ambiguous) solution.
+
+    ``choice`` says how the pose was picked between the two: ``"reprojection"`` (the better
+    fit) or ``"coplanar"`` (the other markers in view, ``markerservo.coplanar``); ``plane``
+    lists the ids whose mean normal this pose took (empty when it kept its own).
+    """
 
     detection: Detection
     size: float
@@ -172,6 +177,8 @@ class MarkerPose:
     reprojection_error_px: float
     alternative: Mat | None = None
     alternative_error_px: float = math.inf
+    choice: str = "reprojection"
+    plane: tuple[int, ...] = ()
 
     @property
     def id(self) -> int:
@@ -211,6 +218,14 @@ class MarkerPose:
             distance_m=round(self.distance, 5),
             bearing_deg=round(math.degrees(self.bearing), 3),
             reprojection_error_px=round(self.reprojection_error_px, 4),
+            alternative_error_px=(
+                round(self.alternative_error_px, 4)
+                if math.isfinite(self.alternative_error_px)
+                else None
+            ),
+            ambiguity=round(self.ambiguity, 4),
+            choice=self.choice,
+            plane=list(self.plane),
         )
         return d
 
@@ -295,7 +310,17 @@ def estimate_pose(detection: Detection, camera: CameraModel, size: float) -> Mar
 
 
 def estimate_poses(
-    detections: Sequence[Detection], camera: CameraModel, sizes: MarkerSizes | float
+    detections: Sequence[Detection],
+    camera: CameraModel,
+    sizes: MarkerSizes | float,
+    coplanar: bool = True,
 ) -> list[MarkerPose]:
+    """Poses of the markers of one frame; with ``coplanar`` the markers seen together
+    choose each other's IPPE branch and share plane normals (``markerservo.coplanar``)."""
     ms = sizes if isinstance(sizes, MarkerSizes) else MarkerSizes(float(sizes))
-    return [estimate_pose(d, camera, ms.size_for(d.id)) for d in detections]
+    poses = [estimate_pose(d, camera, ms.size_for(d.id)) for d in detections]
+    if not coplanar:
+        return poses
+    from markerservo.coplanar import resolve  # builds on this module: imported late
+
+    return resolve(poses)

@@ -19,8 +19,15 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from markerservo.camera import CameraModel
+from markerservo.coplanar import CoplanarConfig, resolve
 from markerservo.errors import MarkerServoError
-from markerservo.markers import DEFAULT_DICTIONARY, Detection, Detector, parse_ids
+from markerservo.markers import (
+    DEFAULT_DICTIONARY,
+    Detection,
+    Detector,
+    check_backend,
+    parse_ids,
+)
 from markerservo.pose import MarkerPose, MarkerSizes, estimate_pose
 from markerservo.sources import (
     VIDEO_EXTENSIONS,
@@ -94,25 +101,29 @@ class FrameProcessor:
     detector: Detector
     camera: CameraModel | None = None
     sizes: MarkerSizes | None = None
+    coplanar: CoplanarConfig = field(default_factory=CoplanarConfig)
 
     def __call__(self, frame: Frame) -> FrameResult:
-        dets = self.detector.detect(frame.image)
+        h, w = frame.image.shape[:2]
+        cam = self.camera
+        if cam is not None and cam.width is not None and (cam.width, cam.height) != (w, h):
+            raise MarkerServoError(
+                f"camera calibration is for {cam.width}x{cam.height} but "
+                f"{frame.source} is {w}x{h}; give the calibration of this camera and resolution"
+            )
+        dets = self.detector.detect(frame.image, camera=cam)
         res = FrameResult(frame, dets)
         if self.camera is None or self.sizes is None:
             return res
-        h, w = frame.image.shape[:2]
-        if self.camera.width is not None and (self.camera.width, self.camera.height) != (w, h):
-            raise MarkerServoError(
-                f"camera calibration is for {self.camera.width}x{self.camera.height} but "
-                f"{frame.source} is {w}x{h}; give the calibration of this camera and resolution"
-            )
+        poses = []
         for d in dets:
             try:
-                res.poses[(d.dictionary, d.id)] = estimate_pose(
-                    d, self.camera, self.sizes.size_for(d.id)
-                )
+                poses.append(estimate_pose(d, self.camera, self.sizes.size_for(d.id)))
             except MarkerServoError:
                 continue  # degenerate corners: the detection is still reported, without pose
+        # the markers of the frame choose each other's IPPE branch and share plane normals
+        for p in resolve(poses, self.coplanar):
+            res.poses[(p.detection.dictionary, p.id)] = p
         return res
 
 
@@ -206,9 +217,23 @@ def detect_command(
         None, "--max-frames", min=1, help="Stop each video/webcam after this many frames."
     ),
     refine_edges: bool = typer.Option(
-        False,
-        "--refine-edges",
-        help="Re-fit corners to the marker edges: more accurate far poses, ~0.3 ms per marker.",
+        True,
+        "--refine-edges/--no-refine-edges",
+        help="Fit the corners to the marker edges (default; --no-refine-edges keeps "
+        "OpenCV's cornerSubPix corners).",
+    ),
+    coplanar: bool = typer.Option(
+        True,
+        "--coplanar/--no-coplanar",
+        help="Markers seen together choose each other's pose among IPPE's two and share the "
+        "normal of a plane they lie on (default); --no-coplanar: each marker on its own.",
+    ),
+    backend: str = typer.Option(
+        "auto",
+        "--backend",
+        metavar="auto|opencv|apriltag3",
+        help="Detection back end: opencv (every dictionary), apriltag3 (AprilTag 3: tag36h11, "
+        "tag25h9, tag16h5 only) or auto (per family the one that measured best on real photos).",
     ),
     view: bool = typer.Option(
         False,
@@ -219,14 +244,19 @@ def detect_command(
     """Find markers (and, with --camera and --marker-size, their poses) in images, video or
     ROS bags (e.g. markerservo detect run.bag --topic /camera/image_raw)."""
     srcs = open_sources(sources, topic)
-    detector = Detector(dictionary, ids=parse_ids(ids) if ids else None, refine_edges=refine_edges)
+    detector = Detector(
+        dictionary,
+        ids=parse_ids(ids) if ids else None,
+        refine_edges=refine_edges,
+        backend=check_backend(backend),
+    )
     cam = load_camera(camera) if camera else None
     sizes = MarkerSizes.parse(marker_size) if marker_size else None
     if (cam is None) != (sizes is None):
         err.print(
             "[yellow]note:[/] poses need both --camera and --marker-size; reporting corners only"
         )
-    process = FrameProcessor(detector, cam, sizes)
+    process = FrameProcessor(detector, cam, sizes, CoplanarConfig(enabled=coplanar))
     to_stdout = json_out == "-"
     total = total_frames(srcs)
     if total is not None and max_frames is not None and any(s.kind != "image" for s in srcs):
