@@ -65,12 +65,35 @@ def test_peers_match_visp_and_rvc3(results: tuple[dict[str, Any], Path]) -> None
 
 def test_detect_ratio_and_real_photo_recall(results: tuple[dict[str, Any], Path]) -> None:
     d = results[0]["detect"]
-    assert 0.0 < d["rendered_ratio_ours_opencv"] < 10.0  # present and sane; gate: full run
+    # the speed gate is the full run's; here: the ratios come from the timings beside them
+    e = d["speed"]["rendered 5X5_250"]
+    assert d["rendered_ratio_ours_opencv"] == e["ratio_ours_opencv"]
+    assert e["ratio_of_medians_ours_opencv"] == pytest.approx(
+        e["ms_per_frame_ours"] / e["ms_per_frame_opencv"]
+    )
     if REAL.is_dir():
         ours = d["real_photos"]["ours"]
         assert ours["found"] == 48 and ours["known"] == 48
         assert ours["false_ids"] == 0 and ours["duplicates"] == 0
         assert d["real_photos"]["opencv"]["found"] < 48
+
+
+def test_real_compares_markerservo_with_both_references(
+    results: tuple[dict[str, Any], Path],
+) -> None:
+    r = results[0]["real"]
+    if not (REAL.parent / "hallway").is_dir():
+        pytest.skip("hallway photos missing")
+    hall = r["hallway"]
+    assert set(hall) >= {"markerservo auto", "markerservo opencv", "OpenCV defaults", "AprilTag 3"}
+    ours, cv = hall["markerservo auto"], hall["OpenCV defaults"]
+    assert ours["found"] > cv["found"] and ours["false_ids"] == 0
+    assert ours["consistency_p90_deg"] < cv["consistency_p90_deg"] / 2
+    # time per 640x480 frame for 0 (chessboard views) to 5 tags, each back end beside OpenCV
+    assert set(r["speed_640x480"]) == {"0", "1", "2", "3", "4", "5"}
+    for entry in r["speed_640x480"].values():
+        assert set(entry["ratio_to_opencv"]) == {"auto", "opencv", "apriltag3"}
+    assert (results[1] / "real.png").is_file()
 
 
 def test_intrinsics_measured_beside_prediction(results: tuple[dict[str, Any], Path]) -> None:

@@ -68,7 +68,9 @@ def _coplanarity(Ta: Mat, Tb: Mat) -> tuple[float, float]:
 
 
 def _branches(pose: MarkerPose) -> list[Mat]:
-    return [pose.T_cam_marker] if pose.alternative is None else [pose.T_cam_marker, pose.alternative]
+    return (
+        [pose.T_cam_marker] if pose.alternative is None else [pose.T_cam_marker, pose.alternative]
+    )
 
 
 def _choose_branches(poses: Sequence[MarkerPose], cfg: CoplanarConfig) -> list[MarkerPose]:
@@ -93,7 +95,9 @@ def _choose_branches(poses: Sequence[MarkerPose], cfg: CoplanarConfig) -> list[M
 
     def value(assign: Sequence[int]) -> float:
         v = sum(loglik[i][a] for i, a in enumerate(assign))
-        return v + sum(bonus[i, assign[i], j, assign[j]] for i, j in itertools.combinations(range(n), 2))
+        return v + sum(
+            bonus[i, assign[i], j, assign[j]] for i, j in itertools.combinations(range(n), 2)
+        )
 
     choices = [range(len(b)) for b in branches]
     if math.prod(len(c) for c in choices) <= 256:

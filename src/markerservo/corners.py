@@ -12,6 +12,7 @@ written here, vectorised over the four edges.
 
 from __future__ import annotations
 
+from functools import cache
 from typing import Any
 
 import cv2
@@ -53,6 +54,22 @@ def refine_corners_gradient(
     return _refine(gray, corners, search_px, half_gradient_px, step_px, lens)
 
 
+_NEXT = np.array([1, 2, 3, 0])  # edge e runs from corner e to corner e + 1
+_PREV = np.array([3, 0, 1, 2])
+
+
+@cache
+def _grid(
+    n_along: int, search_px: float, step_px: float, half: float
+) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.float64]]:
+    """Sample positions along an edge (fractions), across it (px, outer and inner rows of
+    the difference) and the offsets themselves."""
+    alpha = (np.arange(1, n_along + 1) / (n_along + 1.0)).astype(np.float32)
+    offs = np.arange(-search_px, search_px + 1e-9, step_px)
+    across = (offs[None, :] + np.array([half, -half])[:, None]).astype(np.float32)
+    return alpha, across, offs
+
+
 def _refine(
     gray: NDArray[Any], corners: NDArray[Any], search_px: float, half_gradient_px: float,
     step_px: float, lens: CameraModel | None,
@@ -60,62 +77,59 @@ def _refine(
     c = np.asarray(corners, dtype=np.float64)
     single = c.ndim == 2
     c = c.reshape(-1, 4, 2)
-    if c.shape[0] == 0:
+    m = c.shape[0]
+    if m == 0:
         return c.copy()
-    edge = np.roll(c, -1, axis=1) - c  # (M, 4, 2)
-    length = np.hypot(edge[..., 0], edge[..., 1])
-    good = np.all(np.isfinite(c), axis=(1, 2)) & (np.nan_to_num(length).min(axis=1) >= 4.0)
-    length = np.where(good[:, None], length, 1.0)
-    normal = np.stack([edge[..., 1], -edge[..., 0]], axis=-1) / length[..., None]  # outward
-    n_along = int(min(max(np.nanmax(length) / 4.0, 16), 32))
-    alpha = np.arange(1, n_along + 1, dtype=np.float64) / (n_along + 1.0)
-    base = c[:, :, None, :] + alpha[None, None, :, None] * edge[:, :, None, :]  # (M, 4, n, 2)
-    offs = np.arange(-search_px, search_px + 1e-9, step_px)
-    # samples (M, 4, outer/inner, n, offsets) at base + (offset +- h) * normal, built per
+    good = np.isfinite(c).all(axis=(1, 2))
+    c0 = np.where(good[:, None, None], c, 0.0)
+    edge = c0[:, _NEXT] - c0  # (M, 4, 2)
+    length = np.sqrt((edge * edge).sum(axis=2))
+    good &= length.min(axis=1) >= 4.0
+    length[~good] = 1.0
+    normal = edge[..., ::-1] * np.array([1.0, -1.0]) / length[..., None]  # outward (y down)
+    n_along = int(min(max(float(length.max()) / 4.0, 16), 32))
+    alpha, across, offs = _grid(n_along, search_px, step_px, half_gradient_px)
+    # samples (M, 4, outer/inner, n, offsets) at c + alpha edge + (offset +- h) normal, per
     # coordinate in float32 (the maps remap wants; this is the hot part of the function)
-    side = np.array([half_gradient_px, -half_gradient_px])
-    across = (offs[None, :] + side[:, None]).astype(np.float32)  # (2, k)
-    base32 = np.where(good[:, None, None, None], base, 0.0).astype(np.float32)
-    normal32 = normal.astype(np.float32)
+    c32, e32, n32 = c0.astype(np.float32), edge.astype(np.float32), normal.astype(np.float32)
     maps = [
         (
-            base32[:, :, None, :, None, xy]
-            + across[None, None, :, None, :] * normal32[:, :, None, None, None, xy]
+            (c32[:, :, xy, None] + e32[:, :, xy, None] * alpha)[:, :, None, :, None]
+            + n32[:, :, xy, None, None, None] * across[:, None, :]
         ).reshape(-1, offs.size)
         for xy in (0, 1)
     ]
     vals = cv2.remap(gray, maps[0], maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    vals = vals.astype(np.float32)
-    vals = vals.reshape(c.shape[0], 4, 2, n_along, offs.size)
-    diff = vals[:, :, 0] - vals[:, :, 1]  # bright outside minus dark inside
-    weight = np.square(np.maximum(diff, 0.0), dtype=np.float64)
+    vals = vals.reshape(m, 4, 2, n_along, offs.size).astype(np.float32)
+    diff = np.maximum(vals[:, :, 0] - vals[:, :, 1], 0.0)  # bright outside minus dark inside
+    weight = (diff * diff).astype(np.float64)
     total = weight.sum(axis=-1)  # (M, 4, n)
     ok = total > 0
     good &= ok.sum(axis=2).min(axis=1) >= 3
     pos = (weight @ offs) / np.where(ok, total, 1.0)
+    base = c0[:, :, None, :] + alpha[:, None].astype(np.float64) * edge[:, :, None, :]
     pts_e = base + pos[..., None] * normal[:, :, None, :]  # edge points (M, 4, n, 2)
     if lens is not None:  # straight lines live in the undistorted image: fit them there
         pts_e = lens.undistort_points(pts_e.reshape(-1, 2)).reshape(pts_e.shape)
     # total-least-squares line per edge: centroid and principal direction of its points
-    w = ok.astype(np.float64)
-    cnt = np.maximum(w.sum(axis=2), 1.0)
-    mean = (pts_e * w[..., None]).sum(axis=2) / cnt[..., None]  # (M, 4, 2)
-    d = (pts_e - mean[:, :, None, :]) * w[..., None]
-    sxx = (d[..., 0] ** 2).sum(axis=2)
-    syy = (d[..., 1] ** 2).sum(axis=2)
+    w = ok.astype(np.float64)[..., None]
+    mean = (pts_e * w).sum(axis=2) / np.maximum(w.sum(axis=2), 1.0)  # (M, 4, 2)
+    d = (pts_e - mean[:, :, None, :]) * w
+    sxx, syy = (d * d).sum(axis=2).transpose(2, 0, 1)
     sxy = (d[..., 0] * d[..., 1]).sum(axis=2)
     theta = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
     vec = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
     # corner e joins edge e-1 (into it) and edge e (out of it): pa + s va = mean_e + u vec_e
-    pa, va = np.roll(mean, 1, axis=1), np.roll(vec, 1, axis=1)
-    den = va[..., 0] * -vec[..., 1] + vec[..., 0] * va[..., 1]
+    pa, va = mean[:, _PREV], vec[:, _PREV]
+    den = va[..., 1] * vec[..., 0] - va[..., 0] * vec[..., 1]
     good &= np.abs(den).min(axis=1) >= 1e-6
     r = mean - pa
-    s = (r[..., 0] * -vec[..., 1] + vec[..., 0] * r[..., 1]) / np.where(good[:, None], den, 1.0)
+    s = (r[..., 1] * vec[..., 0] - r[..., 0] * vec[..., 1]) / np.where(good[:, None], den, 1.0)
     out = pa + s[..., None] * va
     if lens is not None:
-        out = lens.distort_normalized(np.nan_to_num(out).reshape(-1, 2)).reshape(out.shape)
-    moved = np.hypot(*(np.nan_to_num(out - c, nan=np.inf)).transpose(2, 0, 1)).max(axis=1)
-    good &= moved <= 3.0 * search_px
+        out = lens.distort_normalized(np.where(good[:, None, None], out, 0.0).reshape(-1, 2))
+        out = out.reshape(m, 4, 2)
+    moved = np.sqrt(((out - c0) ** 2).sum(axis=2)).max(axis=1)
+    good &= moved <= 3.0 * search_px  # (NaN compares False)
     out = np.where(good[:, None, None], out, c)
     return out[0] if single else out

@@ -14,6 +14,7 @@ from markerservo.errors import MarkerServoError
 
 _HELP = {
     "detect": "frames/s of ours vs OpenCV default vs AprilTag 3; recall on the real photos",
+    "real": "hallway photos: sightings found and pose consistency vs OpenCV and AprilTag 3",
     "pose": "pose error vs distance and viewing angle; flip rate with and without tracking",
     "intrinsics": "distance error from wrong intrinsics, measured vs predicted (seed Q1)",
     "noise": "std of the estimated distance vs distance, size, resolution (seed Q2)",

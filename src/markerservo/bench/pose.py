@@ -1,6 +1,7 @@
 """``bench pose``: pose error vs distance (0.3-4 m) and viewing angle (0-75°) for
-IPPE-square (ours, ``markerservo.pose.estimate_pose``; also with the Detector's optional
-edge-fit corners, ``refine_edges=True``), OpenCV's iterative PnP on the same corners, and
+IPPE-square (``markerservo.pose.estimate_pose``) on OpenCV's cornerSubPix corners
+(``refine_edges=False``) and on the Detector's default edge-fit corners, OpenCV's
+iterative PnP on the cornerSubPix corners, and
 AprilTag 3's own pose (pupil-apriltags, its own detection), on rendered
 tag36h11 markers (0.1 m) with sensor noise (σ = 3 grey levels).
 
@@ -54,8 +55,8 @@ def run(quick: bool, out: Path) -> SuiteOutput:
     angles = [0.0, 45.0] if quick else [0.0, 15.0, 30.0, 45.0, 60.0, 75.0]
     n = 4 if quick else 30
     cam = robot_camera()
-    det = Detector(DICT)
-    det_refined = Detector(DICT, refine_edges=True)  # our optional edge-fit corners
+    det = Detector(DICT, refine_edges=False, small_markers=None)  # OpenCV's cornerSubPix
+    det_refined = Detector(DICT)  # the default: corners fitted to the edges
     notes: list[str] = []
     at3 = apriltag3_detector(families="tag36h11", nthreads=1)
     if at3 is None:
@@ -191,7 +192,7 @@ def _grid(cells: list[dict[str, Any]], key: str, field: str, dists: list[float],
 
 def _plot(cells: list[dict[str, Any]], dists: list[float], angles: list[float], out: Path) -> str:
     fig, axes = new_figure(3, 1, (14.0, 3.8))
-    names = {"ippe": "IPPE-square (ours)", "ippe_refined": "IPPE, edge-fit corners",
+    names = {"ippe": "IPPE, cornerSubPix corners", "ippe_refined": "IPPE, edge-fit (default)",
              "iterative": "OpenCV iterative PnP", "apriltag3": "AprilTag 3"}  # fmt: skip
     shown = [0, angles.index(45.0) if 45.0 in angles else len(angles) - 1]
     for ci, (k, name) in enumerate(names.items()):
