@@ -80,7 +80,7 @@ def _refine(
     m = c.shape[0]
     if m == 0:
         return c.copy()
-    good = np.isfinite(c).all(axis=(1, 2))
+    good: NDArray[np.bool_] = np.asarray(np.isfinite(c).all(axis=(1, 2)))
     c0 = np.where(good[:, None, None], c, 0.0)
     edge = c0[:, _NEXT] - c0  # (M, 4, 2)
     length = np.sqrt((edge * edge).sum(axis=2))
