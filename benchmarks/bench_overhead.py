@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 
 from markerservo.behaviors.overhead_nav import OverheadNav
+from markerservo.errors import PlanFailure
 from markerservo.messages import Command, Observation
 from markerservo.planning import plan_path
 from markerservo.sim.arenas import wall_layout
@@ -119,7 +120,9 @@ def measure(width: int, reps: int) -> None:
     def no_path() -> None:
         wall_nav.reset()
         wall_nav.step(wall_obs)
-        assert wall_nav.reason.startswith("no path"), wall_nav.reason
+        assert wall_nav.plan is not None and wall_nav.plan.failure is PlanFailure.NO_PATH, (
+            wall_nav.reason
+        )
 
     t_fail = median_ms(no_path, reps)
     h = image.shape[0]

@@ -29,6 +29,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from markerservo.camera import CameraModel
+from markerservo.errors import PlanFailure
 from markerservo.planning import (
     GroundPlane,
     OverheadMapper,
@@ -124,6 +125,8 @@ def measure(
     kw: dict[str, Any],
     reps: int,
 ) -> None:
+    # The synthetic robot: marker centred on a 0.192 m body (not the Burger's mount).
+    kw = {"robot_marker_height": 0.192, "robot_marker_offset": (0.0, 0.0), **kw}
     m = OverheadMapper(cam, ground=GROUND, bounds=ARENA, **kw)  # type: ignore[arg-type]
     arena = m.build(image)
     plan = m.plan(arena)
@@ -163,7 +166,7 @@ def measure(
     t_dij = median_ms(lambda: dijkstra_reference(blocked, start, goal), reps)
     wall_mapper = OverheadMapper(cam, ground=GROUND, bounds=ARENA, **kw)  # type: ignore[arg-type]
     failed = wall_mapper.plan(wall_mapper.build(wall))
-    assert not failed.ok and failed.reason.startswith("no path"), failed.reason
+    assert not failed.ok and failed.failure is PlanFailure.NO_PATH, failed.reason
     t_fail = median_ms(lambda: wall_mapper.plan(wall_mapper.build(wall)), reps)
     wall_arena = wall_mapper.build(wall)
     t_fail_plan = median_ms(lambda: wall_mapper.plan(wall_arena), reps)

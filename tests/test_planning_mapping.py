@@ -72,7 +72,12 @@ def _image(camera: str, **kw: object) -> np.ndarray:
 
 
 def _mapper(camera: str, **kw: object) -> OverheadMapper:
-    args: dict[str, object] = {"ground": GROUND, "robot_marker_height": MARKER_H}
+    # The synthetic robot's marker sits at its centre (the mapper's default is the Burger's).
+    args: dict[str, object] = {
+        "ground": GROUND,
+        "robot_marker_height": MARKER_H,
+        "robot_marker_offset": (0.0, 0.0),
+    }
     args.update(kw)
     return OverheadMapper(CAMERAS[camera], **args)  # type: ignore[arg-type]
 

@@ -18,8 +18,9 @@ from __future__ import annotations
 
 import colorsys
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
+from functools import partial
 from typing import Any, Literal
 
 import cv2
@@ -353,6 +354,177 @@ def coverage_image(
     return np.asarray(img, dtype=np.uint8), frac
 
 
+_Fit = tuple[FloatArray, FloatArray, list[FloatArray]]  # K, dist, per-corner errors per view
+
+
+@dataclass(frozen=True, eq=False)
+class _Screening:
+    """The views kept and rejected, the frame size and the first kept image (gray)."""
+
+    kept: list[BoardView]
+    rejected: list[tuple[str, str]]
+    size: tuple[int, int] | None
+    first: NDArray[Any] | None
+
+
+def _check_options(model: str, k_coefficients: int) -> None:
+    """Raise for an unknown lens model or number of radial coefficients."""
+    if model not in ("plumb_bob", "fisheye"):
+        raise MarkerServoError(f"unknown camera model {model!r}; use plumb_bob or fisheye")
+    if k_coefficients not in (2, 3, 6):
+        raise MarkerServoError(f"k_coefficients must be 2, 3 or 6, got {k_coefficients}")
+
+
+def _not_found_reason(gray: NDArray[np.uint8], reason: str, max_blur_px: float) -> str:
+    """The detector's reason, prefixed with the blur when a blurred image hid the board."""
+    if reason.startswith("board not found"):
+        blur = edge_blur_px(gray)
+        if math.isfinite(blur) and blur > max_blur_px:
+            return f"blurred (edges {blur:.1f} px wide) and {reason}"
+    return reason
+
+
+def _screen_image(
+    img_name: str,
+    arr: NDArray[Any],
+    size: tuple[int, int],
+    board: BoardSpec,
+    detector: cv2.aruco.CharucoDetector | None,
+    kept: list[BoardView],
+    max_blur_px: float,
+    duplicate_fraction: float,
+) -> tuple[BoardView, NDArray[np.uint8]] | str:
+    """One image's view and gray image, or why it is rejected: size, board, blur, duplicate."""
+    h, w = arr.shape[:2]
+    if (w, h) != size:
+        return f"image is {w}x{h}, the others {size[0]}x{size[1]}"
+    try:
+        gray = to_gray(arr, "bgr")
+    except MarkerServoError as exc:
+        return str(exc)
+    found = _find(gray, board, detector)
+    if isinstance(found, str):
+        return _not_found_reason(gray, found, max_blur_px)
+    pts, obj, ids = found
+    blur = edge_blur_px(gray, pts)
+    if not blur <= max_blur_px:
+        return f"blurred (edges {blur:.1f} px wide, limit {max_blur_px:g} px)"
+    view = BoardView(img_name, pts, obj, ids, blur)
+    dup = _duplicate_of(view, kept, duplicate_fraction * math.hypot(*size))
+    if dup is not None:
+        return f"duplicate of {dup} (board in nearly the same place)"
+    return view, gray
+
+
+def _screen_views(
+    images: Iterable[tuple[str, NDArray[Any]]],
+    board: BoardSpec,
+    size: tuple[int, int] | None,
+    max_blur_px: float,
+    duplicate_fraction: float,
+) -> _Screening:
+    """Find the board in every image and sort the views into kept and rejected ones."""
+    detector = _charuco_detector(board) if board.kind == "charuco" else None
+    kept: list[BoardView] = []
+    rejected: list[tuple[str, str]] = []
+    first: NDArray[Any] | None = None
+    for img_name, image in images:
+        arr = np.asarray(image)
+        if arr.ndim not in (2, 3) or arr.size == 0:
+            rejected.append((img_name, "not an image"))
+            continue
+        if size is None:
+            size = (arr.shape[1], arr.shape[0])
+        screened = _screen_image(
+            img_name, arr, size, board, detector, kept, max_blur_px, duplicate_fraction
+        )
+        if isinstance(screened, str):
+            rejected.append((img_name, screened))
+            continue
+        view, gray = screened
+        kept.append(view)
+        if first is None:
+            first = gray.copy()
+    return _Screening(kept, rejected, size, first)
+
+
+def _too_few(n: int, min_views: int, rejected: list[tuple[str, str]]) -> MarkerServoError:
+    """The error for too few usable views, listing every rejected view and its reason."""
+    lines = "; ".join(f"{n_}: {r}" for n_, r in rejected) or "none"
+    return MarkerServoError(
+        f"only {n} usable view(s) of the board, need at least {min_views}; "
+        f"unusable: {lines}. Record more views: tilt the board up to ~45 degrees and "
+        "move it over the whole image"
+    )
+
+
+def _without_corners(view: BoardView, bad: NDArray[np.bool_]) -> BoardView:
+    """The view with the corners flagged in ``bad`` left out (and counted as dropped)."""
+    assert view.ids is not None
+    return replace(
+        view,
+        image_points=view.image_points[~bad],
+        object_points=view.object_points[~bad],
+        ids=view.ids[~bad],
+        dropped=view.dropped + int(bad.sum()),
+    )
+
+
+def _trim_corners(
+    views: list[BoardView], resid: list[FloatArray], need_corners: int
+) -> list[BoardView] | None:
+    """The views with their outlier ChArUco corners left out, or None when none lose any."""
+    all_res = np.concatenate(resid)
+    corner_limit = max(CORNER_OUTLIER_FACTOR * float(np.median(all_res)), MIN_CORNER_PX)
+    out: list[BoardView] = []
+    changed = False
+    for v, e in zip(views, resid, strict=True):
+        bad = e > corner_limit
+        if v.ids is not None and bad.any() and int((~bad).sum()) >= need_corners:
+            out.append(_without_corners(v, bad))
+            changed = True
+        else:
+            out.append(v)
+    return out if changed else None
+
+
+def _view_outlier(
+    resid: list[FloatArray], outlier_factor: float, min_views: int
+) -> tuple[int, str] | None:
+    """The index of the view far worse than the others and the reason, or None to keep all."""
+    errs = [_rms(e) for e in resid]
+    med = float(np.median(errs))
+    worst = int(np.argmax(errs))
+    if errs[worst] <= max(outlier_factor * med, MIN_OUTLIER_PX) or len(resid) <= min_views:
+        return None
+    return worst, f"reprojection outlier ({errs[worst]:.2f} px, median {med:.2f} px)"
+
+
+def _drop_outliers(
+    kept: list[BoardView],
+    rejected: list[tuple[str, str]],
+    fit: _Fit,
+    refit: Callable[[list[BoardView]], _Fit],
+    need_corners: int,
+    outlier_factor: float,
+    min_views: int,
+) -> tuple[list[BoardView], list[tuple[str, str]], _Fit]:
+    """Up to 8 passes of dropping outlier corners, else the worst view, each refitted."""
+    for _ in range(8):
+        trimmed = _trim_corners(kept, fit[2], need_corners)
+        if trimmed is not None:
+            kept = trimmed
+        else:
+            outlier = _view_outlier(fit[2], outlier_factor, min_views)
+            if outlier is None:
+                break
+            k, reason = outlier
+            rejected = [*rejected, (kept[k].name, reason)]
+            kept = kept[:k] + kept[k + 1 :]
+        fit = refit(kept)
+    return kept, rejected, fit
+
+
 def calibrate(
     images: Iterable[tuple[str, NDArray[Any]]],
     board: BoardSpec,
@@ -373,103 +545,31 @@ def calibrate(
     Rejected views are listed with their reason; fewer than ``min_views`` usable views is
     a MarkerServoError that lists them.
     """
-    if model not in ("plumb_bob", "fisheye"):
-        raise MarkerServoError(f"unknown camera model {model!r}; use plumb_bob or fisheye")
-    if k_coefficients not in (2, 3, 6):
-        raise MarkerServoError(f"k_coefficients must be 2, 3 or 6, got {k_coefficients}")
-    size = image_size
-    detector = _charuco_detector(board) if board.kind == "charuco" else None
-    kept: list[BoardView] = []
-    rejected: list[tuple[str, str]] = []
-    first: NDArray[Any] | None = None
-    for img_name, image in images:
-        arr = np.asarray(image)
-        if arr.ndim not in (2, 3) or arr.size == 0:
-            rejected.append((img_name, "not an image"))
-            continue
-        h, w = arr.shape[:2]
-        if size is None:
-            size = (w, h)
-        if (w, h) != size:
-            rejected.append((img_name, f"image is {w}x{h}, the others {size[0]}x{size[1]}"))
-            continue
-        try:
-            gray = to_gray(arr, "bgr")
-        except MarkerServoError as exc:
-            rejected.append((img_name, str(exc)))
-            continue
-        found = _find(gray, board, detector)
-        if isinstance(found, str):
-            if found.startswith("board not found"):
-                blur = edge_blur_px(gray)
-                if math.isfinite(blur) and blur > max_blur_px:
-                    found = f"blurred (edges {blur:.1f} px wide) and {found}"
-            rejected.append((img_name, found))
-            continue
-        pts, obj, ids = found
-        blur = edge_blur_px(gray, pts)
-        if not blur <= max_blur_px:
-            rejected.append(
-                (img_name, f"blurred (edges {blur:.1f} px wide, limit {max_blur_px:g} px)")
-            )
-            continue
-        view = BoardView(img_name, pts, obj, ids, blur)
-        dup = _duplicate_of(view, kept, duplicate_fraction * math.hypot(*size))
-        if dup is not None:
-            rejected.append((img_name, f"duplicate of {dup} (board in nearly the same place)"))
-            continue
-        kept.append(view)
-        if first is None:
-            first = gray.copy()
-
-    def too_few(n: int) -> MarkerServoError:
-        lines = "; ".join(f"{n_}: {r}" for n_, r in rejected) or "none"
-        return MarkerServoError(
-            f"only {n} usable view(s) of the board, need at least {min_views}; "
-            f"unusable: {lines}. Record more views: tilt the board up to ~45 degrees and "
-            "move it over the whole image"
-        )
-
-    if size is None or len(kept) < min_views:
-        raise too_few(len(kept))
-    need_corners = min_corners(board)
-    K, D, resid = _fit(kept, size, model, k_coefficients)
+    _check_options(model, k_coefficients)
+    screened = _screen_views(images, board, image_size, max_blur_px, duplicate_fraction)
+    size = screened.size
+    if size is None or len(screened.kept) < min_views:
+        raise _too_few(len(screened.kept), min_views, screened.rejected)
+    refit = partial(_fit, size=size, model=model, k_coefficients=k_coefficients)
     # Outlier passes. ChArUco views may lose single corners that landed on an edge of a
     # marker (steep views, thin white rings), as long as they keep min_corners; then whole
     # views far worse than the rest are dropped (mis-ordered corners, a bent board, motion
     # blur along the board), keeping at least min_views. Each change is followed by a fit.
-    for _ in range(8):
-        all_res = np.concatenate(resid)
-        corner_limit = max(CORNER_OUTLIER_FACTOR * float(np.median(all_res)), MIN_CORNER_PX)
-        changed = False
-        for k, (v, e) in enumerate(zip(kept, resid, strict=True)):
-            bad = e > corner_limit
-            if v.ids is not None and bad.any() and int((~bad).sum()) >= need_corners:
-                kept[k] = replace(
-                    v,
-                    image_points=v.image_points[~bad],
-                    object_points=v.object_points[~bad],
-                    ids=v.ids[~bad],
-                    dropped=v.dropped + int(bad.sum()),
-                )
-                changed = True
-        if not changed:
-            errs = [_rms(e) for e in resid]
-            med = float(np.median(errs))
-            worst = int(np.argmax(errs))
-            if errs[worst] <= max(outlier_factor * med, MIN_OUTLIER_PX) or len(kept) <= min_views:
-                break
-            v = kept.pop(worst)
-            rejected.append(
-                (v.name, f"reprojection outlier ({errs[worst]:.2f} px, median {med:.2f} px)")
-            )
-        K, D, resid = _fit(kept, size, model, k_coefficients)
+    kept, rejected, (K, D, resid) = _drop_outliers(
+        screened.kept,
+        screened.rejected,
+        refit(screened.kept),
+        refit,
+        min_corners(board),
+        outlier_factor,
+        min_views,
+    )
     errs = [_rms(e) for e in resid]
     all_res = np.concatenate(resid)
     rms = _rms(all_res)
     K[0, 1] = 0.0  # no skew: CameraModel / ROS camera_info expect none
     camera = CameraModel(K, D, size[0], size[1], model, name)
-    coverage, frac = coverage_image(kept, size, first)
+    coverage, frac = coverage_image(kept, size, screened.first)
     return CalibrationResult(
         camera,
         rms,

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from markerservo.errors import MarkerServoError
+from markerservo.errors import CameraFileError, MarkerServoError
 
 Model = Literal["plumb_bob", "fisheye"]
 FloatArray = NDArray[np.float64]
@@ -42,42 +42,42 @@ class CameraModel:
     def __post_init__(self) -> None:
         K = np.asarray(self.K, dtype=np.float64)
         if K.shape != (3, 3):
-            raise MarkerServoError(f"camera matrix K must be 3x3, got shape {K.shape}")
+            raise CameraFileError(f"camera matrix K must be 3x3, got shape {K.shape}")
         if not np.all(np.isfinite(K)):
-            raise MarkerServoError("camera matrix K contains NaN or inf")
+            raise CameraFileError("camera matrix K contains NaN or inf")
         if K[0, 0] <= 0 or K[1, 1] <= 0:
-            raise MarkerServoError(
+            raise CameraFileError(
                 f"focal lengths must be positive (fx={K[0, 0]}, fy={K[1, 1]}); "
                 "check that the calibration was saved correctly"
             )
         if not np.allclose(K[2], [0.0, 0.0, 1.0]) or K[1, 0] != 0 or abs(K[2, 0]) > 0:
-            raise MarkerServoError(
+            raise CameraFileError(
                 f"camera matrix K must be upper triangular with K[2]=[0,0,1]; got {K.tolist()}"
             )
         dist = np.asarray(self.dist, dtype=np.float64).reshape(-1)
         if not np.all(np.isfinite(dist)):
-            raise MarkerServoError("distortion coefficients contain NaN or inf")
+            raise CameraFileError("distortion coefficients contain NaN or inf")
         if self.model == "plumb_bob":
             if dist.size == 0:
                 dist = np.zeros(5)
             if dist.size not in _PLUMB_BOB_LENGTHS:
-                raise MarkerServoError(
+                raise CameraFileError(
                     f"plumb_bob distortion needs 4, 5 or 8 coefficients, got {dist.size}"
                 )
         elif self.model == "fisheye":
             if dist.size == 0:
                 dist = np.zeros(4)
             if dist.size != 4:
-                raise MarkerServoError(
+                raise CameraFileError(
                     f"fisheye distortion needs 4 coefficients (k1..k4), got {dist.size}"
                 )
         else:
-            raise MarkerServoError(
+            raise CameraFileError(
                 f"unknown camera model {self.model!r}; use 'plumb_bob' or 'fisheye'"
             )
         for label, value in (("width", self.width), ("height", self.height)):
             if value is not None and (int(value) != value or value <= 0):
-                raise MarkerServoError(f"image {label} must be a positive integer, got {value}")
+                raise CameraFileError(f"image {label} must be a positive integer, got {value}")
         object.__setattr__(self, "K", K)
         object.__setattr__(self, "dist", dist)
         if self.width is not None:

@@ -2,7 +2,8 @@
 
 Files are recognised by their content, not their extension; the extension only chooses the
 format when saving (``.yaml`` ROS, ``.yml``/``.xml`` OpenCV, ``.json``, ``.mat`` MATLAB).
-Everything a file can get wrong becomes one ``MarkerServoError`` naming the file.
+Everything a file can get wrong becomes one ``CameraFileError`` (a ``MarkerServoError``)
+naming the file.
 
 Conventions (all models use OpenCV's: 0-based principal point, dist = k1 k2 p1 p2 [k3 ...]):
 
@@ -33,7 +34,7 @@ import yaml
 from numpy.typing import NDArray
 
 from markerservo.camera import CameraModel
-from markerservo.errors import MarkerServoError
+from markerservo.errors import CameraFileError, MarkerServoError
 
 FORMATS: dict[str, str] = {
     "ros-yaml": "ROS camera_info YAML",
@@ -83,8 +84,8 @@ class CameraFileInfo:
         return FORMATS.get(self.format, self.format)
 
 
-def _err(path: Path, what: str) -> MarkerServoError:
-    return MarkerServoError(f"{path}: {what}")
+def _err(path: Path, what: str) -> CameraFileError:
+    return CameraFileError(f"{path}: {what}", path)
 
 
 # --- reading -------------------------------------------------------------------------
@@ -228,10 +229,9 @@ def read_camera(path: str | Path) -> tuple[CameraModel, CameraFileInfo]:
         else:
             camera, detail = _read_ros_msg(p, sniffed.doc)
     except MarkerServoError as exc:
-        msg = str(exc)
-        if msg.startswith(f"{p}:"):
-            raise
-        raise _err(p, f"{msg} (read as {FORMATS[sniffed.format]})") from None
+        if isinstance(exc, CameraFileError) and exc.path == p:
+            raise  # names the file already
+        raise _err(p, f"{exc} (read as {FORMATS[sniffed.format]})") from None
     return camera, CameraFileInfo(p, sniffed.format, detail)
 
 
@@ -245,9 +245,9 @@ def _normalise_keys(doc: Mapping[Any, Any]) -> dict[str, Any]:
 
 def _number(value: Any, label: str) -> float:
     if isinstance(value, bool) or value is None:
-        raise MarkerServoError(f"{label} is {value!r}, not a number")
+        raise CameraFileError(f"{label} is {value!r}, not a number")
     if isinstance(value, int) and abs(value) > 2**63:
-        raise MarkerServoError(f"{label} is {str(value)[:20]}..., out of range")
+        raise CameraFileError(f"{label} is {str(value)[:20]}..., out of range")
     if isinstance(value, int | float | np.integer | np.floating):
         return float(value)
     if isinstance(value, str):
@@ -255,12 +255,12 @@ def _number(value: Any, label: str) -> float:
             return float(value)  # e.g. "1e-05", which YAML 1.1 reads as a string
         except ValueError:
             pass
-    raise MarkerServoError(f"{label} is {value!r}, not a number")
+    raise CameraFileError(f"{label} is {value!r}, not a number")
 
 
 def _numbers(values: Any, label: str) -> NDArray[np.float64]:
     if isinstance(values, str | bytes | Mapping) or not hasattr(values, "__iter__"):
-        raise MarkerServoError(f"{label} must be a list of numbers, got {values!r:.60}")
+        raise CameraFileError(f"{label} must be a list of numbers, got {values!r:.60}")
     return np.array([_number(v, f"{label}[{i}]") for i, v in enumerate(values)], dtype=np.float64)
 
 
@@ -270,30 +270,30 @@ def _ros_matrix(value: Any, label: str) -> NDArray[np.float64]:
         m = _normalise_keys(value)
         dt = str(m.get("dt", ""))
         if re.match(r"[2-9]", dt):
-            raise MarkerServoError(f"{label} has {dt[0]} channels (dt {dt!r}); expected 1")
+            raise CameraFileError(f"{label} has {dt[0]} channels (dt {dt!r}); expected 1")
         if "sizes" in m and "rows" not in m:  # OpenCV 5 writes 1-D arrays as opencv-nd-matrix
             sizes = [_count(v, f"{label}.sizes") for v in _numbers(m["sizes"], f"{label}.sizes")]
             data = _numbers(m.get("data", []), f"{label}.data")
             if len(sizes) not in (1, 2) or math.prod(sizes) != data.size:
-                raise MarkerServoError(f"{label} has sizes {sizes} but {data.size} data values")
+                raise CameraFileError(f"{label} has sizes {sizes} but {data.size} data values")
             return data.reshape(sizes if len(sizes) == 2 else (1, -1))
         missing = [k for k in ("rows", "cols", "data") if k not in m]
         if missing:
-            raise MarkerServoError(
+            raise CameraFileError(
                 f"{label} needs rows, cols and data; missing {', '.join(missing)}"
             )
         rows = _count(m["rows"], f"{label}.rows")
         cols = _count(m["cols"], f"{label}.cols")
         data = _numbers(m["data"], f"{label}.data")
         if rows * cols != data.size:
-            raise MarkerServoError(
+            raise CameraFileError(
                 f"{label} says {rows}x{cols} = {rows * cols} values but data has {data.size}"
             )
         return data.reshape(rows, cols)
     if isinstance(value, list) and value and all(isinstance(r, list) for r in value):
         rows_ = [_numbers(r, f"{label}[{i}]") for i, r in enumerate(value)]
         if len({r.size for r in rows_}) != 1:
-            raise MarkerServoError(f"{label} rows have different lengths")
+            raise CameraFileError(f"{label} rows have different lengths")
         return np.vstack(rows_)
     return _numbers(value, label).reshape(1, -1)
 
@@ -301,7 +301,7 @@ def _ros_matrix(value: Any, label: str) -> NDArray[np.float64]:
 def _count(value: Any, label: str) -> int:
     v = _number(value, label)
     if not math.isfinite(v) or v != int(v) or v < 0:
-        raise MarkerServoError(f"{label} must be a non-negative integer, got {value!r}")
+        raise CameraFileError(f"{label} must be a non-negative integer, got {value!r}")
     return int(v)
 
 
@@ -310,12 +310,12 @@ def _as_K(m: NDArray[np.float64], label: str) -> NDArray[np.float64]:
         return m
     if m.shape == (1, 9):  # a plain list of 9
         return m.reshape(3, 3)
-    raise MarkerServoError(f"{label} must be a 3x3 matrix, got {m.shape[0]}x{m.shape[1]}")
+    raise CameraFileError(f"{label} must be a 3x3 matrix, got {m.shape[0]}x{m.shape[1]}")
 
 
 def _as_vector(m: NDArray[np.float64], label: str) -> NDArray[np.float64]:
     if m.ndim == 2 and min(m.shape) > 1:
-        raise MarkerServoError(
+        raise CameraFileError(
             f"{label} must be a single row or column, got {m.shape[0]}x{m.shape[1]}"
         )
     return m.reshape(-1)
@@ -326,7 +326,7 @@ def _size(value: Any, label: str) -> int | None:
         return None
     v = _number(value, label)
     if not math.isfinite(v) or v != int(v) or v < 0:
-        raise MarkerServoError(f"{label} must be a positive integer, got {value!r}")
+        raise CameraFileError(f"{label} must be a positive integer, got {value!r}")
     return int(v) or None  # ROS writes 0 for "not set"
 
 
@@ -335,12 +335,12 @@ def _ros_model(name: Any, ndist: int) -> tuple[str, str]:
     if name is None or name == "":
         return ("plumb_bob", "distortion_model missing; assumed plumb_bob")
     if not isinstance(name, str) or name.strip().lower() not in _ROS_MODELS:
-        raise MarkerServoError(
+        raise CameraFileError(
             f"unknown distortion_model {name!r}; supported: {', '.join(_ROS_MODELS)}"
         )
     key = name.strip().lower()
     if key == "rational_polynomial" and ndist not in (0, 8):
-        raise MarkerServoError(f"rational_polynomial needs 8 coefficients, got {ndist}")
+        raise CameraFileError(f"rational_polynomial needs 8 coefficients, got {ndist}")
     return (_ROS_MODELS[key], "")
 
 
@@ -485,7 +485,7 @@ def _xml_value(el: ET.Element) -> Any:
     try:
         tokens = shlex.split(el.text or "")  # space-separated, strings in double quotes
     except ValueError:
-        raise MarkerServoError(f"<{el.tag}> has an unbalanced quote") from None
+        raise CameraFileError(f"<{el.tag}> has an unbalanced quote") from None
     if el.tag in ("data", "sizes") or len(tokens) != 1:
         return tokens
     return tokens[0]
@@ -507,11 +507,11 @@ def _opencv_xml_doc(path: Path, text: str) -> Any:
 def _read_opencv(path: Path, text: str, fmt: str) -> tuple[CameraModel, str]:
     doc = _opencv_yaml_doc(path, text) if fmt == "opencv-yaml" else _opencv_xml_doc(path, text)
     if not isinstance(doc, Mapping):
-        raise MarkerServoError("FileStorage holds no mapping of calibration fields")
+        raise CameraFileError("FileStorage holds no mapping of calibration fields")
     d = {str(k): v for k, v in doc.items()}
     k_name = next((n for n in _OPENCV_K_NAMES if d.get(n) is not None), None)
     if k_name is None:
-        raise MarkerServoError(
+        raise CameraFileError(
             f"no camera matrix (looked for {', '.join(_OPENCV_K_NAMES)}; found {list(d)[:12]})"
         )
     K = _as_K(_ros_matrix(d[k_name], k_name), k_name)
@@ -526,7 +526,7 @@ def _read_opencv(path: Path, text: str, fmt: str) -> tuple[CameraModel, str]:
             if d.get(size_name) is not None:
                 wh = _ros_matrix(d[size_name], size_name).reshape(-1)
                 if wh.size != 2:
-                    raise MarkerServoError(f"{size_name} must be [width, height]")
+                    raise CameraFileError(f"{size_name} must be [width, height]")
                 width, height = _size(wh[0], size_name), _size(wh[1], size_name)
                 break
     if d.get("distortion_model") is not None:
@@ -574,7 +574,7 @@ def _dump_opencv(model: CameraModel, ext: str) -> bytes:
 
 
 def _reject_constant(name: str) -> float:
-    raise MarkerServoError(f"JSON contains {name}; calibration values must be finite numbers")
+    raise CameraFileError(f"JSON contains {name}; calibration values must be finite numbers")
 
 
 def _read_json(path: Path, text: str) -> tuple[CameraModel, str]:
@@ -589,7 +589,7 @@ def _read_json(path: Path, text: str) -> tuple[CameraModel, str]:
     except RecursionError:
         raise _err(path, "JSON is nested too deeply to be a calibration file") from None
     if not isinstance(doc, dict) or "K" not in doc:
-        raise MarkerServoError(
+        raise CameraFileError(
             'JSON must be an object {"model", "width", "height", "K", "dist"} (camera show --json)'
         )
     K = _as_K(_ros_matrix(doc["K"], "K"), "K")
@@ -650,7 +650,7 @@ def _mat_array(fields: Mapping[str, Any], name: str) -> NDArray[np.float64] | No
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
-        raise MarkerServoError(f"MATLAB field {name} is not numeric") from None
+        raise CameraFileError(f"MATLAB field {name} is not numeric") from None
     return None if arr.size == 0 else arr
 
 
@@ -669,7 +669,7 @@ def _matlab_camera(path: Path, fields: Mapping[str, Any]) -> tuple[CameraModel, 
         f = _mat_array(fields, "FocalLength")
         pp = _mat_array(fields, "PrincipalPoint")
         if f is None or pp is None or f.size != 2 or pp.size != 2:
-            raise MarkerServoError(
+            raise CameraFileError(
                 "MATLAB camera needs K, IntrinsicMatrix or FocalLength+PrincipalPoint"
             )
         skew_arr = _mat_array(fields, "Skew")
@@ -679,7 +679,7 @@ def _matlab_camera(path: Path, fields: Mapping[str, Any]) -> tuple[CameraModel, 
         source = "FocalLength/PrincipalPoint"
     K = np.array(K, dtype=np.float64)
     if source == "K" and not np.allclose(K[2], [0, 0, 1]) and np.allclose(K[:, 2], [0, 0, 1]):
-        raise MarkerServoError(
+        raise CameraFileError(
             "K looks transposed (its last row is [cx cy 1]); name it IntrinsicMatrix, "
             "which MATLAB stores as K'"
         )
@@ -691,15 +691,13 @@ def _matlab_camera(path: Path, fields: Mapping[str, Any]) -> tuple[CameraModel, 
     if radial is not None:
         radial = radial.reshape(-1)
         if radial.size not in (2, 3):
-            raise MarkerServoError(f"RadialDistortion must have 2 or 3 values, got {radial.size}")
+            raise CameraFileError(f"RadialDistortion must have 2 or 3 values, got {radial.size}")
         r[: radial.size] = radial
     t = np.zeros(2)
     if tangential is not None:
         tangential = tangential.reshape(-1)
         if tangential.size != 2:
-            raise MarkerServoError(
-                f"TangentialDistortion must have 2 values, got {tangential.size}"
-            )
+            raise CameraFileError(f"TangentialDistortion must have 2 values, got {tangential.size}")
         t = tangential
     dist = np.array([r[0], r[1], t[0], t[1], r[2]])
     width = height = None
@@ -707,7 +705,7 @@ def _matlab_camera(path: Path, fields: Mapping[str, Any]) -> tuple[CameraModel, 
     if size is not None:
         size = size.reshape(-1)
         if size.size != 2:
-            raise MarkerServoError(f"ImageSize must be [height width], got {size.size} values")
+            raise CameraFileError(f"ImageSize must be [height width], got {size.size} values")
         height, width = _size(size[0], "ImageSize(1)"), _size(size[1], "ImageSize(2)")
     camera = _build(path, K=K, dist=dist, width=width, height=height, model="plumb_bob")
     return camera, source
@@ -774,14 +772,14 @@ def _dump_matlab(model: CameraModel) -> bytes:
     import scipy.io
 
     if model.model == "fisheye":
-        raise MarkerServoError(
+        raise CameraFileError(
             "MATLAB cameraParameters have no equidistant (OpenCV fisheye) model; "
             "save as .yaml, .yml, .xml or .json instead"
         )
     d = np.zeros(5)
     d[: min(5, model.dist.size)] = model.dist[:5]
     if model.dist.size == 8 and np.any(model.dist[5:] != 0):
-        raise MarkerServoError(
+        raise CameraFileError(
             "MATLAB cameraParameters have no rational (k4..k6) distortion terms; "
             "save as .yaml, .yml, .xml or .json instead"
         )
@@ -811,7 +809,7 @@ def format_for_path(path: str | Path) -> str:
     p = Path(path)
     fmt = SAVE_EXTENSIONS.get(p.suffix.lower())
     if fmt is None:
-        raise MarkerServoError(
+        raise CameraFileError(
             f"{p}: cannot tell the format from the extension {p.suffix!r}; use "
             + ", ".join(
                 f"{ext} ({FORMATS[f].split(' (')[0]})" for ext, f in SAVE_EXTENSIONS.items()
@@ -832,7 +830,7 @@ def dump_camera(model: CameraModel, format: str) -> bytes:
         return _dump_json(model)
     if format == "matlab":
         return _dump_matlab(model)
-    raise MarkerServoError(f"cannot save format {format!r}; use one of {', '.join(_SAVE_FORMATS)}")
+    raise CameraFileError(f"cannot save format {format!r}; use one of {', '.join(_SAVE_FORMATS)}")
 
 
 def save_camera(model: CameraModel, path: str | Path, format: str | None = None) -> str:

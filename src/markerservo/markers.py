@@ -21,7 +21,7 @@ from markerservo.apriltag3 import FAMILIES as APRILTAG3_FAMILIES
 from markerservo.apriltag3 import AprilTagOptions, FamilyDetector
 from markerservo.camera import CameraModel
 from markerservo.corners import refine_corners_gradient
-from markerservo.errors import MarkerServoError
+from markerservo.errors import DetectionError
 from markerservo.roi import SmallMarkerPass, second_look
 
 FloatArray = NDArray[np.float64]
@@ -64,7 +64,7 @@ def canonical_dictionary_name(name: str) -> str:
         key = "APRILTAG_" + key[3:]
     if key in _LOOKUP:
         return _LOOKUP[key]
-    raise MarkerServoError(
+    raise DetectionError(
         f"unknown marker dictionary {name!r}; valid names: {', '.join(DICTIONARY_NAMES)}"
     )
 
@@ -86,7 +86,7 @@ def marker_bits(name: str) -> int:
 def check_marker_id(dictionary: str, marker_id: int) -> None:
     n = dictionary_size(dictionary)
     if not 0 <= marker_id < n:
-        raise MarkerServoError(
+        raise DetectionError(
             f"marker id {marker_id} is not in {canonical_dictionary_name(dictionary)} (ids 0..{n - 1})"
         )
 
@@ -106,11 +106,11 @@ def parse_ids(spec: str) -> list[int]:
             else:
                 ids[int(part)] = None
     except ValueError as exc:
-        raise MarkerServoError(
+        raise DetectionError(
             f"cannot read marker ids {spec!r}; write e.g. '7' or '0-9,74' (ranges inclusive)"
         ) from exc
     if not ids or min(ids) < 0:
-        raise MarkerServoError(f"marker ids {spec!r}: give at least one id, none negative")
+        raise DetectionError(f"marker ids {spec!r}: give at least one id, none negative")
     return list(ids)
 
 
@@ -143,11 +143,11 @@ AUTO_BACKEND: dict[str, ResolvedBackend] = {
 
 
 def check_backend(backend: str) -> Backend:
-    """``backend`` if it is one of BACKENDS, else a MarkerServoError listing them."""
+    """``backend`` if it is one of BACKENDS, else a DetectionError listing them."""
     for b in BACKENDS:
         if backend == b:
             return b
-    raise MarkerServoError(
+    raise DetectionError(
         f"unknown detection back end {backend!r}; valid values: {', '.join(BACKENDS)}"
     )
 
@@ -161,7 +161,7 @@ def resolve_backend(backend: str, dictionary: str) -> ResolvedBackend:
     if b == "auto":
         return AUTO_BACKEND.get(name, "opencv")
     if b == "apriltag3" and name not in APRILTAG3_FAMILIES:
-        raise MarkerServoError(
+        raise DetectionError(
             f"backend apriltag3 cannot decode {name} (it decodes "
             f"{', '.join(APRILTAG3_FAMILIES)}); use backend opencv or auto"
         )
@@ -239,19 +239,19 @@ def to_8bit(image: NDArray[np.uint16]) -> NDArray[np.uint8]:
 
 
 def to_gray(image: NDArray[Any], color: ColorOrder = "bgr") -> NDArray[np.uint8]:
-    """Any accepted image -> 8-bit gray, or a MarkerServoError saying what is wrong."""
+    """Any accepted image -> 8-bit gray, or a DetectionError saying what is wrong."""
     if not isinstance(image, np.ndarray):
-        raise MarkerServoError(f"image must be a NumPy array, got {type(image).__name__}")
+        raise DetectionError(f"image must be a NumPy array, got {type(image).__name__}")
     if image.size == 0:
-        raise MarkerServoError("image is empty")
+        raise DetectionError("image is empty")
     if image.dtype == np.uint16:
         image = to_8bit(image)
     elif image.dtype != np.uint8:
-        raise MarkerServoError(f"image dtype must be uint8 or uint16, got {image.dtype}")
+        raise DetectionError(f"image dtype must be uint8 or uint16, got {image.dtype}")
     if image.ndim == 2:
         return image
     if image.ndim != 3:
-        raise MarkerServoError(f"image must be HxW or HxWxC, got shape {image.shape}")
+        raise DetectionError(f"image must be HxW or HxWxC, got shape {image.shape}")
     ch = image.shape[2]
     if ch == 1:
         return np.ascontiguousarray(image[:, :, 0])
@@ -265,7 +265,7 @@ def to_gray(image: NDArray[Any], color: ColorOrder = "bgr") -> NDArray[np.uint8]
     }
     code = codes.get((color, ch))
     if code is None:
-        raise MarkerServoError(f"cannot read a {ch}-channel image as {color!r}")
+        raise DetectionError(f"cannot read a {ch}-channel image as {color!r}")
     return np.asarray(cv2.cvtColor(image, code))
 
 
@@ -304,10 +304,10 @@ class Detector:
             [self.dictionaries] if isinstance(self.dictionaries, str) else list(self.dictionaries)
         )
         if not dicts:
-            raise MarkerServoError("give at least one marker dictionary")
+            raise DetectionError("give at least one marker dictionary")
         self.names = tuple(dict.fromkeys(canonical_dictionary_name(d) for d in dicts))
         if self.apriltag is not None and not isinstance(self.apriltag, AprilTagOptions):
-            raise MarkerServoError(
+            raise DetectionError(
                 f"apriltag must be AprilTagOptions, got {type(self.apriltag).__name__}"
             )
         self._backends: dict[str, ResolvedBackend] = {

@@ -1,6 +1,6 @@
 """Marker pose from corners (IPPE square), SE(3) helpers and optical -> robot frames.
 
-Naming follows DESIGN.md: ``T_a_b`` is the pose of frame b in frame a, so
+Naming follows docs/design.md: ``T_a_b`` is the pose of frame b in frame a, so
 ``T_base_marker = T_base_cam @ T_cam_marker``. The marker frame is OpenCV's: origin at the
 centre of the black square, x right, y up, z out of the printed face.
 """
@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from markerservo.camera import CameraModel
-from markerservo.errors import MarkerServoError
+from markerservo.errors import GeometryError, MarkerServoError
 from markerservo.markers import Detection
 
 Mat = NDArray[np.float64]
@@ -262,7 +262,7 @@ def estimate_pose(detection: Detection, camera: CameraModel, size: float) -> Mar
     """
     corners = np.asarray(detection.corners, dtype=np.float64).reshape(4, 2)
     if not np.all(np.isfinite(corners)):
-        raise MarkerServoError(
+        raise GeometryError(
             f"marker {detection.id} has NaN or inf corners; cannot estimate its pose"
         )
     if not (math.isfinite(size) and size > 0):
@@ -291,7 +291,7 @@ def estimate_pose(detection: Detection, camera: CameraModel, size: float) -> Mar
             sols.append((_rms(camera, obj, rv, tv, corners), from_rvec_tvec(rv, tv)))
     sols = [s for s in sols if math.isfinite(s[0])]
     if not sols:
-        raise MarkerServoError(f"no pose found for marker {detection.id} (degenerate corners)")
+        raise GeometryError(f"no pose found for marker {detection.id} (degenerate corners)")
     sols.sort(key=lambda s: s[0])
     best_err, best = sols[0]
     alt_err, alt = sols[1] if len(sols) > 1 else (math.inf, None)

@@ -70,7 +70,7 @@ def one_run(behavior: str, seed: int, tracked: bool, duration: float) -> dict[st
     if behavior == "search-and-stop":
         ok = tr.state[-1] == "STOPPED" and x > 0 and abs(bearing) < HALF_FOV
     elif behavior == "chase":
-        d_des = float(getattr(bhv.params, "d_desired", 0.2))
+        d_des = float(bhv.params.d_desired)  # the chase behaviour's own (default 0.2 m)
         ok = (tr.state[-1] == "STOPPED" and abs(x - d_des) < 0.05
               and abs(bearing) < math.radians(10))  # fmt: skip
     else:

@@ -2,54 +2,39 @@
 
 Writes ``OUT/map.png`` and ``OUT/waypoints.json`` and prints one summary line. Exit codes:
 0 planned; 2 the image was read but no plan exists (the reason is printed and also stored
-in ``waypoints.json``, so a script can tell "no path" from a bad input); 1 a bad input
+in ``waypoints.json``, its kind as ``failure``, e.g. "no_path" (``PlanFailure``), so a
+script can tell "no path" from a bad input); 1 a bad input
 (MarkerServoError, printed in one line by the root command).
 
 The floor comes from extrinsics when the camera file (or ``--extrinsics``) holds a 4x4
 ``T_world_cam`` (floor = world z = 0) or ``T_cam_floor``; otherwise it is estimated from
 the markers lying on the floor (the target marker lies on the floor).
+
+Every default is overhead-nav's (``OverheadNavParams``; its robot facts, the TurtleBot3
+Burger's radius and marker mount, come from ``markerservo.robots``): 2.5 cm floor cells,
+inflation radius 0.105 + margin 0.05 m, the robot's marker 0.193 m up and centred at
+(-0.032, 0) in base_link. ``--cell 40px`` gives seed 002's 40 px image cells. Only the
+arena differs: all the camera sees unless ``--bounds`` is given (overhead-nav's default is
+the simulated arena).
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import numpy as np
 import typer
-import yaml
 
+from markerservo.behaviors.overhead_nav import OverheadNavParams
 from markerservo.errors import MarkerServoError
+from markerservo.extrinsics import read_extrinsics
 
-
-def _matrix(value: Any, key: str, path: Path) -> np.ndarray[Any, Any]:
-    if isinstance(value, dict) and "data" in value:  # ROS/OpenCV style {rows, cols, data}
-        value = value["data"]
-    try:
-        M = np.asarray(value, dtype=np.float64).reshape(4, 4)
-    except (TypeError, ValueError) as exc:
-        raise MarkerServoError(f"{path}: {key} must be a 4x4 matrix (16 numbers)") from exc
-    return M
-
-
-def read_extrinsics(path: Path) -> tuple[str, np.ndarray[Any, Any]] | None:
-    """('T_world_cam' | 'T_cam_floor', 4x4) from a YAML/JSON file, or None if it has none."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError):
-        return None  # binary calibration files (.mat) carry no floor extrinsics here
-    try:
-        doc = yaml.safe_load(text.replace("%YAML:1.0", "", 1))
-    except yaml.YAMLError:
-        return None
-    if not isinstance(doc, dict):
-        return None
-    for key in ("T_world_cam", "T_cam_floor"):
-        for holder in (doc, doc.get("extrinsics")):
-            if isinstance(holder, dict) and key in holder:
-                return key, _matrix(holder[key], key, path)
-    return None
+# The defaults are overhead-nav's (OverheadNavParams, whose robot facts come from
+# markerservo.robots): the same map and robot as ``markerservo sim overhead-nav``.
+NAV = OverheadNavParams()
+SEED_CELL = f"{NAV.cell_px}px"  # seed 002's image cells, a documented option value
 
 
 def _parse_cell(text: str) -> tuple[int | None, float | None]:
@@ -70,6 +55,10 @@ def _parse_cell(text: str) -> tuple[int | None, float | None]:
         ) from exc
 
 
+def _fmt(values: tuple[float, ...]) -> str:
+    return ",".join(f"{v:g}" for v in values)
+
+
 def _floats(text: str, n: int, what: str, example: str) -> tuple[float, ...]:
     try:
         vals = tuple(float(v) for v in text.split(","))
@@ -87,30 +76,44 @@ def register(app: typer.Typer) -> None:
     def plan_command(
         image: Annotated[Path, typer.Argument(help="Overhead image (real or rendered).")],
         camera: Annotated[Path, typer.Option("--camera", help="Calibration file of that image.")],
-        robot_id: Annotated[int, typer.Option(help="Marker id on the robot.")] = 0,
-        target_id: Annotated[int, typer.Option(help="Marker id of the target (on the floor).")] = 1,
+        robot_id: Annotated[int, typer.Option(help="Marker id on the robot.")] = NAV.robot_id,
+        target_id: Annotated[
+            int, typer.Option(help="Marker id of the target (on the floor).")
+        ] = NAV.target_id,
         marker_size: Annotated[
             str, typer.Option(help="Marker edge (m), e.g. 0.15 or '0.15,0=0.1'.")
-        ] = "0.15",
-        dictionary: Annotated[str, typer.Option(help="Marker dictionary.")] = "DICT_5X5_250",
+        ] = f"{NAV.marker_size:g}",
+        dictionary: Annotated[str, typer.Option(help="Marker dictionary.")] = NAV.dictionary,
         cell: Annotated[
-            str, typer.Option(help="Grid cell: metres (0.05, floor grid) or pixels (40px, seed).")
-        ] = "40px",
-        robot_radius: Annotated[float, typer.Option(help="Robot radius (m).")] = 0.105,
-        margin: Annotated[float, typer.Option(help="Clearance beyond the radius (m).")] = 0.05,
+            str,
+            typer.Option(
+                help=f"Grid cell: metres (floor grid; the default is overhead-nav's) or pixels "
+                f"('{SEED_CELL}': seed 002's image cells, about 0.33 m on the floor for 640x480 "
+                "from 2 m)."
+            ),
+        ] = f"{NAV.cell_m:g}",
+        robot_radius: Annotated[
+            float, typer.Option(help="Robot radius (m; the TurtleBot3 Burger's).")
+        ] = NAV.robot_radius,
+        margin: Annotated[
+            float, typer.Option(help="Clearance beyond the radius (m).")
+        ] = NAV.margin,
         robot_marker_height: Annotated[
             float, typer.Option(help="Height of the robot's marker above the floor (m).")
-        ] = 0.192,
+        ] = NAV.robot_marker_height,
         hsv: Annotated[
-            str, typer.Option(help="Obstacle colour, e.g. 'h=170-10,s=100-255,v=60-255'.")
-        ] = "",
+            str,
+            typer.Option(help="Obstacle colour, e.g. 'h=170-10,s=100-255,v=60-255' (empty: red)."),
+        ] = NAV.hsv,
         robot_marker_offset: Annotated[
             str, typer.Option(help="Marker centre in the robot's base frame 'x,y' (m).")
-        ] = "0,0",
+        ] = _fmt(NAV.robot_marker_offset),
         bounds: Annotated[
             str,
             typer.Option(
-                help="Arena on the floor 'x0,y0,x1,y1' (m, floor frame); default: all in view."
+                help="Arena on the floor 'x0,y0,x1,y1' (m, floor frame); default: all in view "
+                "(overhead-nav's default is the simulated arena, "
+                f"{_fmt(NAV.bounds or ())})."
             ),
         ] = "",
         extrinsics: Annotated[
@@ -150,13 +153,14 @@ def register(app: typer.Typer) -> None:
             robot_id=robot_id,
             target_id=target_id,
             marker_sizes=MarkerSizes.parse(marker_size),
-            hsv=HSVThresholds.parse(hsv) if hsv else HSVThresholds(),
-            cell_px=cell_px if cell_px is not None else 40,
+            hsv=HSVThresholds.parse(hsv) if hsv.strip() else NAV.thresholds,
+            cell_px=cell_px if cell_px is not None else NAV.cell_px,
             cell_m=cell_m,
             robot_radius=robot_radius,
             margin=margin,
             robot_marker_height=robot_marker_height,
             robot_marker_offset=(ox, oy),
+            target_marker_height=NAV.target_marker_height,
             ground=ground,
             bounds=None if box is None else (box[0], box[1], box[2], box[3]),
         )

@@ -24,6 +24,9 @@ from numpy.typing import NDArray
 
 from markerservo.errors import MarkerServoError
 from markerservo.messages import Command
+from markerservo.robots import ROBOTS
+
+_BURGER = ROBOTS["turtlebot3_burger"].limits  # seed 000's robot
 
 
 @dataclass(frozen=True)
@@ -40,8 +43,8 @@ class ChaseParams:
     k_lin: float = 0.5
     k_ang: float = 1.0
     d_desired: float = 0.2
-    v_max: float = 0.22
-    w_max: float = 2.84
+    v_max: float = _BURGER.v_max  # the TurtleBot3 Burger's bounds (markerservo.robots)
+    w_max: float = _BURGER.w_max
     stop_distance: float = 0.05
     stop_angle: float = math.radians(10.0)
 

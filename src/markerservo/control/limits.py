@@ -3,102 +3,47 @@
 Saturation per axis (seed 002: "if v > 0.22: v = 0.22 ... if w > 2.84: w = 2.84", applied
 "just before publishing the velocities independently from the mode"), acceleration limits
 against the previously sent command, and a guard that turns any NaN or inf into a stop
-(DESIGN.md: a robot is never sent a NaN, an unbounded or a stale command).
+(docs/design.md: a robot is never sent a NaN, an unbounded or a stale command).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 from markerservo.errors import MarkerServoError
 from markerservo.messages import Command
+from markerservo.robots import ROBOTS, RobotLimits, canonical_type, robot_names
+
+__all__ = [
+    "ROBOMASTER_EP",
+    "THYMIO",
+    "TURTLEBOT3_BURGER",
+    "Limiter",
+    "RobotLimits",
+    "limits_for",
+    "saturate",
+]
 
 
-@dataclass(frozen=True)
-class RobotLimits:
-    """Velocity (m/s, rad/s) and acceleration (m/s², rad/s²) bounds of a robot base.
-
-    ``vy_max`` is 0 for a differential-drive robot; ``holonomic`` says whether the base can
-    move sideways at all (a non-holonomic base always gets ``vy = 0``).
-    """
-
-    v_max: float
-    vy_max: float
-    w_max: float
-    a_max: float
-    ay_max: float
-    alpha_max: float
-    holonomic: bool
-    name: str = ""
-
-    def __post_init__(self) -> None:
-        for field_name in ("v_max", "vy_max", "w_max", "a_max", "ay_max", "alpha_max"):
-            val = getattr(self, field_name)
-            if not (isinstance(val, int | float) and not math.isnan(val) and val >= 0):
-                raise MarkerServoError(
-                    f"robot limit {field_name} must be a number >= 0 (inf = unlimited), got {val!r}"
-                )
-
-
-# TurtleBot3 Burger: 0.22 m/s and 2.84 rad/s (seed 002, ROBOTIS e-manual). Accelerations are
-# the TurtleBot3 Nav2 controller defaults (acc_lim_x 2.5, acc_lim_theta 3.2).
-TURTLEBOT3_BURGER = RobotLimits(
-    v_max=0.22,
-    vy_max=0.0,
-    w_max=2.84,
-    a_max=2.5,
-    ay_max=0.0,
-    alpha_max=3.2,
-    holonomic=False,
-    name="turtlebot3_burger",
-)
-
-# RoboMaster EP (seed 001), mecanum: DJI's spec gives 3.5 m/s forward, 2.8 m/s sideways and
-# 600 deg/s; visual servoing near boxes wants far less, so these are conservative servo limits
-# (documented choice, not hardware maxima): 0.5 m/s, 0.5 m/s, 1.5 rad/s, 1 m/s², 2 rad/s².
-ROBOMASTER_EP = RobotLimits(
-    v_max=0.5,
-    vy_max=0.5,
-    w_max=1.5,
-    a_max=1.0,
-    ay_max=1.0,
-    alpha_max=2.0,
-    holonomic=True,
-    name="robomaster_ep",
-)
-
-# Thymio II (seed 001's leader robot): ~0.14 m/s in practice (20 cm/s nominal), as the sim.
-THYMIO = RobotLimits(
-    v_max=0.14,
-    vy_max=0.0,
-    w_max=3.0,
-    a_max=0.5,
-    ay_max=0.0,
-    alpha_max=6.0,
-    holonomic=False,
-    name="thymio",
-)
-
-_PRESETS: dict[str, RobotLimits] = {
-    "turtlebot3": TURTLEBOT3_BURGER,
-    "turtlebot3_burger": TURTLEBOT3_BURGER,
-    "burger": TURTLEBOT3_BURGER,
-    "robomaster": ROBOMASTER_EP,
-    "robomaster_ep": ROBOMASTER_EP,
-    "thymio": THYMIO,
-}
+# The limits themselves live in ``markerservo.robots`` (one source per robot): TurtleBot3
+# Burger 0.22 m/s and 2.84 rad/s (seed 002, ROBOTIS e-Manual) with the TurtleBot3 Nav2
+# accelerations; RoboMaster EP conservative servo limits (seed 001; DJI's hardware maxima
+# are 3.5 m/s, 2.8 m/s, 600 deg/s); Thymio II as the simulator's.
+TURTLEBOT3_BURGER = ROBOTS["turtlebot3_burger"].limits
+ROBOMASTER_EP = ROBOTS["robomaster_ep"].limits
+THYMIO = ROBOTS["thymio"].limits
 
 
 def limits_for(robot_type: str) -> RobotLimits:
-    """Preset limits by robot name ('turtlebot3', 'robomaster_ep', ...; case and '-' ignored)."""
-    key = robot_type.strip().lower().replace("-", "_").replace(" ", "_")
-    if key not in _PRESETS:
+    """The servo limits of a robot (``ROBOTS[type].limits``) by name ('turtlebot3',
+    'robomaster_ep', ...; case and '-' ignored), looked up in the registry at each call."""
+    key = canonical_type(robot_type)
+    if key is None:
         raise MarkerServoError(
-            f"no velocity limits known for robot type {robot_type!r}; "
-            f"use one of {sorted(set(_PRESETS))}"
+            f"no velocity limits known for robot type {robot_type!r}; use one of {robot_names()}"
         )
-    return _PRESETS[key]
+    return ROBOTS[key].limits
 
 
 def _clamp(x: float, lo: float, hi: float) -> float:

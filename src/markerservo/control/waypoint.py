@@ -20,8 +20,10 @@ from dataclasses import dataclass
 from markerservo.errors import MarkerServoError
 from markerservo.messages import Command
 from markerservo.pose import wrap_angle
+from markerservo.robots import ROBOTS
 
 ROTATE, GO, PARK, DONE = "ROTATE", "GO", "PARK", "DONE"
+_BURGER = ROBOTS["turtlebot3_burger"].limits  # seed 002's robot
 
 
 @dataclass(frozen=True)
@@ -32,8 +34,8 @@ class WaypointParams:
     realign_threshold: float = math.radians(15.0)  # GO -> ROTATE
     reach_tolerance: float = 0.045  # m
     park_tolerance: float = math.radians(5.0)
-    v_max: float = 0.22
-    w_max: float = 2.84
+    v_max: float = _BURGER.v_max  # the TurtleBot3 Burger's bounds (markerservo.robots)
+    w_max: float = _BURGER.w_max
 
     def __post_init__(self) -> None:
         if not 0 < self.align_tolerance <= self.realign_threshold:

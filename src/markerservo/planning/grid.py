@@ -28,14 +28,17 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from markerservo.camera import CameraModel
-from markerservo.errors import MarkerServoError
+from markerservo.errors import MarkerServoError, PlanFailure, PlanningError
 from markerservo.planning.ground import GroundPlane
+from markerservo.robots import ROBOTS
 
 BoolGrid = NDArray[np.bool_]
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 GridKind = Literal["image", "ground"]
 
+# The TurtleBot3 Burger's radius (markerservo.robots) + the mapper's 5 cm margin: 0.155 m.
+DEFAULT_INFLATION_M = ROBOTS["turtlebot3_burger"].footprint.radius + 0.05
 FINE_RESOLUTION_M = 0.01  # the top-down raster behind a ground grid is at most 1 cm/px
 
 
@@ -229,7 +232,7 @@ def grid_from_image_mask(
     camera: CameraModel,
     ground: GroundPlane,
     cell_px: int = 40,
-    inflation_m: float = 0.155,
+    inflation_m: float = DEFAULT_INFLATION_M,
     valid: NDArray[Any] | None = None,
     bounds: tuple[float, float, float, float] | None = None,
 ) -> OccupancyGrid:
@@ -300,7 +303,9 @@ def ground_bounds(
     nadir = ground.to_floor_point(np.zeros(3))[:2]
     ok = np.all(np.isfinite(g), axis=1) & (np.linalg.norm(g - nadir, axis=1) <= max_range_m)
     if not np.any(ok):
-        raise MarkerServoError("the camera does not see the floor; check the ground plane")
+        raise PlanningError(
+            "the camera does not see the floor; check the ground plane", PlanFailure.NO_FLOOR
+        )
     g = g[ok]
     return float(g[:, 0].min()), float(g[:, 1].min()), float(g[:, 0].max()), float(g[:, 1].max())
 
@@ -349,7 +354,7 @@ def grid_from_ground(
     camera: CameraModel,
     ground: GroundPlane,
     cell_m: float = 0.05,
-    inflation_m: float = 0.155,
+    inflation_m: float = DEFAULT_INFLATION_M,
     bounds: tuple[float, float, float, float] | None = None,
     valid: NDArray[Any] | None = None,
 ) -> OccupancyGrid:

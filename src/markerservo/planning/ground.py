@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from markerservo.camera import CameraModel
-from markerservo.errors import MarkerServoError
+from markerservo.errors import GeometryError, MarkerServoError, PlanFailure, PlanningError
 from markerservo.pose import MarkerPose, inv, se3
 
 FloatArray = NDArray[np.float64]
@@ -30,10 +30,10 @@ FloatArray = NDArray[np.float64]
 def _as_transform(T: NDArray[Any], name: str) -> FloatArray:
     M = np.asarray(T, dtype=np.float64)
     if M.shape != (4, 4) or not np.all(np.isfinite(M)):
-        raise MarkerServoError(f"{name} must be a finite 4x4 transform, got shape {M.shape}")
+        raise GeometryError(f"{name} must be a finite 4x4 transform, got shape {M.shape}")
     R = M[:3, :3]
     if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
-        raise MarkerServoError(f"{name} has no proper rotation in its upper-left 3x3 block")
+        raise GeometryError(f"{name} has no proper rotation in its upper-left 3x3 block")
     return M
 
 
@@ -48,7 +48,7 @@ class GroundPlane:
         n = T[:3, 2]
         # The camera must be above the floor (on the side the floor's z axis points to).
         if float(n @ T[:3, 3]) >= 0:
-            raise MarkerServoError(
+            raise GeometryError(
                 "the camera is not above the floor plane (floor z axis must point towards "
                 "the camera); check the extrinsics or the floor markers"
             )
@@ -69,9 +69,10 @@ class GroundPlane:
         come from the first marker (projected into the plane), so the frame is stable.
         """
         if not marker_poses:
-            raise MarkerServoError(
+            raise PlanningError(
                 "no floor marker visible to estimate the ground plane; give the camera "
-                "extrinsics or put a marker flat on the floor"
+                "extrinsics or put a marker flat on the floor",
+                PlanFailure.NO_FLOOR,
             )
         Ts = [np.asarray(p.T_cam_marker, dtype=np.float64) for p in marker_poses]
         if len(Ts) == 1:
@@ -213,7 +214,7 @@ class GroundPlane:
         a, b = g[1] - g[0], g[2] - g[0]
         area = abs(float(a[0] * b[1] - a[1] * b[0]))
         if not math.isfinite(area) or area <= 0:
-            raise MarkerServoError(f"pixel ({u:.1f}, {v:.1f}) does not see the floor")
+            raise GeometryError(f"pixel ({u:.1f}, {v:.1f}) does not see the floor")
         return math.sqrt(area)
 
     def to_floor_point(self, p_cam: NDArray[Any]) -> FloatArray:

@@ -12,7 +12,7 @@ Conventions (the simulator mounts the markers this way):
 * the robot marker lies flat on top of the robot at ``robot_marker_height`` and its x
   axis (TL -> TR edge) is the robot's forward direction; the robot's floor position is
   the marker centre dropped along the floor normal, less ``robot_marker_offset`` (the
-  marker centre's (x, y) in base_link, e.g. (-0.032, 0) on the simulator's Burger);
+  marker centre's (x, y) in base_link: (-0.032, 0) on the Burger, ``markerservo.robots``);
 * the target marker lies on the floor; the target heading is its x axis.
 
 Positions come from the ray/plane intersection of the marker's pixels with the plane at
@@ -32,18 +32,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 from markerservo.camera import CameraModel
-from markerservo.errors import MarkerServoError
+from markerservo.errors import GeometryError, MarkerServoError, PlanFailure, PlanningError
 from markerservo.markers import DEFAULT_DICTIONARY, Detection, Detector
 from markerservo.planning.astar import astar, connected, shorten_path
 from markerservo.planning.grid import OccupancyGrid, grid_from_ground, grid_from_image_mask
 from markerservo.planning.ground import GroundPlane
 from markerservo.planning.obstacles import RED, HSVThresholds, obstacle_mask
 from markerservo.pose import MarkerSizes, estimate_pose
+from markerservo.robots import ROBOTS
 
 FloatArray = NDArray[np.float64]
 
-TURTLEBOT3_BURGER_RADIUS = 0.105  # m, the robot_radius of the Burger's navigation configs
-TURTLEBOT3_BURGER_HEIGHT = 0.192  # m, where a marker on the top plate sits
+# The robot facts come from markerservo.robots (seed 002's TurtleBot3 Burger).
+_BURGER = ROBOTS["turtlebot3_burger"]
+TURTLEBOT3_BURGER_RADIUS = _BURGER.footprint.radius  # m, Nav2's robot_radius for the Burger
+TURTLEBOT3_BURGER_HEIGHT = _BURGER.marker_mount().height  # m, its marker on the top plate
+TURTLEBOT3_BURGER_MARKER_OFFSET = _BURGER.marker_mount().offset  # m, marker centre in base_link
 SEED_MARKER_SIZE = 0.15  # m, seed 002: "Aruco markers having 15x15 cm size"
 SEED_CELL_PX = 40  # seed 002 step 3
 
@@ -102,8 +106,9 @@ class ArenaMap:
 
 @dataclass(frozen=True, eq=False)
 class PlanResult:
-    """The plan, or why there is none. Way points exclude the robot's own position and end
-    at the target's exact position; ``length_m`` runs from the robot through them."""
+    """The plan, or why there is none (``reason`` in words, ``failure`` the kind). Way
+    points exclude the robot's own position and end at the target's exact position;
+    ``length_m`` runs from the robot through them."""
 
     ok: bool
     reason: str
@@ -114,11 +119,20 @@ class PlanResult:
     waypoint_cells: NDArray[np.int64] = field(default_factory=lambda: np.zeros((0, 2), np.int64))
     length_m: float = 0.0
     notes: tuple[str, ...] = ()
+    failure: PlanFailure | None = None  # plan_path sets it whenever not ``ok``
+
+    def raise_if_failed(self) -> PlanResult:
+        """This plan when it is ok, else a PlanningError with its reason and failure
+        (NO_PATH for a result that names none)."""
+        if not self.ok:
+            raise PlanningError(self.reason, self.failure or PlanFailure.NO_PATH)
+        return self
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "ok": self.ok,
             "reason": self.reason,
+            "failure": None if self.failure is None else self.failure.value,
             "waypoints": [
                 {"px": p.round(2).tolist(), "px_raw": r.round(2).tolist(), "m": g.round(4).tolist()}
                 for p, r, g in zip(
@@ -165,7 +179,9 @@ class OverheadMapper:
     None to estimate it from floor markers (every visible marker but the robot's; the
     target lies on the floor) on the first frame that shows one -- the camera is fixed,
     so the estimate is kept. ``cell_m`` selects a metric floor grid (better for a
-    fish-eye), else ``cell_px`` (seed: 40 px) an image grid.
+    fish-eye), else ``cell_px`` (seed: 40 px) an image grid. The robot's radius and
+    marker mount default to the TurtleBot3 Burger's (``markerservo.robots``); the
+    behaviour ``OverheadNavParams`` and ``markerservo plan`` default to a 2.5 cm floor grid.
     """
 
     camera: CameraModel
@@ -179,7 +195,7 @@ class OverheadMapper:
     robot_radius: float = TURTLEBOT3_BURGER_RADIUS
     margin: float = 0.05
     robot_marker_height: float = TURTLEBOT3_BURGER_HEIGHT
-    robot_marker_offset: tuple[float, float] = (0.0, 0.0)  # marker centre in base_link (m)
+    robot_marker_offset: tuple[float, float] = TURTLEBOT3_BURGER_MARKER_OFFSET  # in base_link
     target_marker_height: float = 0.0
     ground: GroundPlane | None = None
     # The arena (x0, y0, x1, y1) in floor-frame metres: the world's with extrinsics, the
@@ -273,7 +289,7 @@ class OverheadMapper:
         pts = np.vstack([detection.corners, detection.center[None, :]])
         g = ground.pixel_to_ground(pts, self.view, height)
         if not np.all(np.isfinite(g)):
-            raise MarkerServoError(f"marker {detection.id} is not above the floor plane")
+            raise GeometryError(f"marker {detection.id} is not above the floor plane")
         tl, tr, br, bl, c = g
         x_axis = (tr - tl) + (br - bl)  # marker x: left edge -> right edge
         theta = math.atan2(float(x_axis[1]), float(x_axis[0]))
@@ -396,11 +412,19 @@ class OverheadMapper:
 def plan_path(arena: ArenaMap) -> PlanResult:
     """A* on ``arena.grid`` from the robot to the target; reasons say why not."""
     if not any(d.id == arena.robot_id for d in arena.detections):
-        return PlanResult(False, f"robot marker {arena.robot_id} not visible")
+        return PlanResult(
+            False, f"robot marker {arena.robot_id} not visible", failure=PlanFailure.ROBOT_NOT_SEEN
+        )
     if not any(d.id == arena.target_id for d in arena.detections):
-        return PlanResult(False, f"target marker {arena.target_id} not visible")
+        return PlanResult(
+            False,
+            f"target marker {arena.target_id} not visible",
+            failure=PlanFailure.TARGET_NOT_SEEN,
+        )
     if arena.ground is None or arena.grid is None or arena.robot is None or arena.target is None:
-        return PlanResult(False, arena.ground_reason or "no ground plane")
+        return PlanResult(
+            False, arena.ground_reason or "no ground plane", failure=PlanFailure.NO_FLOOR
+        )
     grid = arena.grid
     start = tuple(int(v) for v in grid.ground_to_cell(arena.robot.xy)[0])
     goal = tuple(int(v) for v in grid.ground_to_cell(arena.target.xy)[0])
@@ -408,21 +432,28 @@ def plan_path(arena: ArenaMap) -> PlanResult:
     g_cell: tuple[int, int] = (goal[0], goal[1])
     if not grid.contains(s_cell):
         return PlanResult(
-            False, f"robot at {arena.robot.xy.round(3).tolist()} m is outside the map"
+            False,
+            f"robot at {arena.robot.xy.round(3).tolist()} m is outside the map",
+            failure=PlanFailure.START_OFF_MAP,
         )
     if not grid.contains(g_cell):
         return PlanResult(
-            False, f"target at {arena.target.xy.round(3).tolist()} m is outside the map"
+            False,
+            f"target at {arena.target.xy.round(3).tolist()} m is outside the map",
+            failure=PlanFailure.GOAL_OFF_MAP,
         )
     if grid.occupied[g_cell]:
-        return PlanResult(False, "target inside an obstacle")
+        return PlanResult(False, "target inside an obstacle", failure=PlanFailure.GOAL_BLOCKED)
     if grid.unknown[g_cell]:
-        return PlanResult(False, "target outside the area the camera sees")
+        return PlanResult(
+            False, "target outside the area the camera sees", failure=PlanFailure.GOAL_OFF_MAP
+        )
     if grid.blocked[g_cell]:
         return PlanResult(
             False,
             f"target inside an obstacle's inflated zone: {grid.clearance_m[g_cell]:.3f} m from an "
             f"obstacle, the robot needs {grid.inflation_m:.3f} m (radius + margin)",
+            failure=PlanFailure.GOAL_BLOCKED,
         )
     notes: list[str] = []
     blocked = grid.blocked.copy()
@@ -448,10 +479,13 @@ def plan_path(arena: ArenaMap) -> PlanResult:
             f"no path from robot to target: obstacles (inflated by {grid.inflation_m:.3f} m) "
             f"separate cell {s_cell} from cell {g_cell}",
             notes=tuple(notes),
+            failure=PlanFailure.NO_PATH,
         )
     path = astar(blocked, s_cell, g_cell)
     if path is None:  # cannot happen after the connectivity check; kept for safety
-        return PlanResult(False, "no path from robot to target", notes=tuple(notes))
+        return PlanResult(
+            False, "no path from robot to target", notes=tuple(notes), failure=PlanFailure.NO_PATH
+        )
     keep = shorten_path(path, blocked)
     cells = np.asarray(keep[1:], dtype=np.int64).reshape(-1, 2)
     wp = grid.cell_to_ground(cells) if len(cells) else np.zeros((0, 2))

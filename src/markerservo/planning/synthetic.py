@@ -21,6 +21,7 @@ from markerservo.camera import CameraModel
 from markerservo.markers import DEFAULT_DICTIONARY, marker_image
 from markerservo.planning.ground import GroundPlane
 from markerservo.pose import rot_z, se3
+from markerservo.robots import ROBOTS
 
 FloatArray = NDArray[np.float64]
 BGR = tuple[int, int, int]
@@ -62,12 +63,13 @@ class FlatMarker:
 
 @dataclass(frozen=True)
 class Disc:
-    """A cylinder standing on the floor (a robot body): centre, radius, height."""
+    """A cylinder standing on the floor (a robot body): centre, radius, height; by default
+    the TurtleBot3 Burger's footprint radius and body height (``markerservo.robots``)."""
 
     x: float
     y: float
-    radius: float = 0.105
-    height: float = 0.19
+    radius: float = ROBOTS["turtlebot3_burger"].footprint.radius
+    height: float = ROBOTS["turtlebot3_burger"].body.size[2]
     color: BGR = (70, 70, 70)
 
 

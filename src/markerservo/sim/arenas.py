@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from markerservo.behaviors.overhead_nav import OverheadNavParams
 from markerservo.errors import MarkerServoError
 from markerservo.planning.astar import astar
 from markerservo.sim.scene import Scene, read_scene_dict, resolve_scene, validate
@@ -28,6 +29,9 @@ BASE_SCENE = "overhead_arena"
 ARENA = (-1.0, -0.75, 1.0, 0.75)  # the room of overhead_arena (x0, y0, x1, y1), m
 WALL_HALF_THICKNESS = 0.025  # the room walls are 5 cm thick, centred on the room's edge
 BOX_HEIGHT = 0.2
+_NAV = OverheadNavParams()
+# overhead-nav's inflation: the Burger's radius + its margin (0.155 m).
+NAV_INFLATION_M = _NAV.robot_radius + _NAV.margin
 _RASTER_M = 0.01
 
 
@@ -170,7 +174,7 @@ def random_layout(
     seed: int,
     n_boxes: tuple[int, int] = (3, 6),
     box_size: tuple[float, float] = (0.12, 0.25),
-    inflation_m: float = 0.155,
+    inflation_m: float = NAV_INFLATION_M,
     slack_m: float = 0.03,
     min_trip_m: float = 1.0,
     max_tries: int = 2000,

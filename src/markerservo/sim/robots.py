@@ -1,5 +1,9 @@
 """Robot models: limits the firmware enforces, footprints, bodies, and planar kinematics.
 
+The figures come from ``markerservo.robots.ROBOTS`` (``RobotSpec.firmware``, ``footprint``,
+``body``, ``gripper``); ``robot_model(type)`` flattens a spec into the ``RobotModel`` the
+physics reads, at the time a world is built.
+
 Differential drive (TurtleBot3 Burger, Thymio II): x' = v cos(theta), y' = v sin(theta),
 theta' = w. Mecanum (RoboMaster EP): the body velocity (vx, vy, w) rotated into the world.
 Commands are saturated per axis, then rate-limited by the acceleration limits, once per
@@ -9,11 +13,13 @@ physics tick, as a motor controller would.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
 from markerservo.errors import MarkerServoError
 from markerservo.messages import Command
+from markerservo.robots import ROBOTS, RobotSpec
 
 
 @dataclass(frozen=True)
@@ -37,6 +43,7 @@ class RobotModel:
     footprint_width: float = 0.0
     body_size: tuple[float, float, float] = (0.1, 0.1, 0.1)  # length, width, height (m)
     body_offset: float = 0.0  # body centre ahead of base_link (m)
+    body_shape: str = "box"  # "prism" (octagonal) or "box"
     body_color: tuple[int, int, int] = (60, 60, 60)  # BGR
     gripper: bool = False
     # Gripper jaws: a box ahead of base_link that an object's centre must be inside.
@@ -44,6 +51,38 @@ class RobotModel:
     jaw_half_width: float = 0.0
     jaw_z: tuple[float, float] = (0.0, 0.0)
     gripper_time: float = 0.5  # s to close or open
+
+    @classmethod
+    def from_spec(cls, spec: RobotSpec) -> RobotModel:
+        """The simulator's model of a registry entry (firmware limits, not the servo's)."""
+        fw, fp, body, g = spec.firmware, spec.footprint, spec.body, spec.gripper
+        jaws: dict[str, Any] = {}
+        if g is not None:
+            jaws = {
+                "gripper": True,
+                "jaw_x": g.jaw_x,
+                "jaw_half_width": g.jaw_half_width,
+                "jaw_z": g.jaw_z,
+                "gripper_time": g.close_time,
+            }
+        return cls(
+            type=spec.type,
+            holonomic=fw.holonomic,
+            v_max=fw.v_max,
+            w_max=fw.w_max,
+            a_max=fw.a_max,
+            alpha_max=fw.alpha_max,
+            vy_max=fw.vy_max,
+            ay_max=fw.ay_max,
+            footprint_radius=fp.radius,
+            footprint_length=0.0 if fp.circular else fp.length,
+            footprint_width=0.0 if fp.circular else fp.width,
+            body_size=body.size,
+            body_offset=body.offset,
+            body_shape=body.shape,
+            body_color=body.color,
+            **jaws,
+        )
 
     @property
     def circular(self) -> bool:
@@ -74,61 +113,30 @@ class RobotModel:
         return replace(self, **vals)  # type: ignore[arg-type]
 
 
-ROBOT_MODELS: dict[str, RobotModel] = {
-    # ROBOTIS e-Manual: max 0.22 m/s, 2.84 rad/s; Nav2's footprint radius 0.105 m.
-    "turtlebot3_burger": RobotModel(
-        type="turtlebot3_burger",
-        holonomic=False,
-        v_max=0.22,
-        w_max=2.84,
-        a_max=1.0,
-        alpha_max=5.0,
-        footprint_radius=0.105,
-        body_size=(0.138, 0.178, 0.192),
-        body_offset=-0.032,
-        body_color=(50, 50, 50),
-    ),
-    # DJI RoboMaster EP user manual: forward 3.5 m/s, lateral 2.8 m/s, 600 deg/s.
-    "robomaster_ep": RobotModel(
-        type="robomaster_ep",
-        holonomic=True,
-        v_max=3.5,
-        vy_max=2.8,
-        w_max=math.radians(600.0),
-        a_max=2.0,
-        ay_max=2.0,
-        alpha_max=10.0,
-        footprint_length=0.32,
-        footprint_width=0.24,
-        body_size=(0.32, 0.24, 0.27),
-        body_color=(45, 45, 45),
-        gripper=True,
-        jaw_x=(0.17, 0.27),
-        jaw_half_width=0.045,
-        jaw_z=(0.0, 0.45),
-    ),
-    # Thymio II: about 0.14 m/s in practice (20 cm/s nominal); a scripted path follower.
-    "thymio": RobotModel(
-        type="thymio",
-        holonomic=False,
-        v_max=0.14,
-        w_max=3.0,
-        a_max=0.5,
-        alpha_max=6.0,
-        footprint_radius=0.08,
-        body_size=(0.11, 0.112, 0.053),
-        body_color=(235, 235, 235),
-    ),
-}
+class _Models(Mapping[str, RobotModel]):
+    """``ROBOT_MODELS[type]``: the model of each registry entry, built on each lookup (so
+    it always reflects ``markerservo.robots.ROBOTS``)."""
+
+    def __getitem__(self, type_name: str) -> RobotModel:
+        return RobotModel.from_spec(ROBOTS[type_name])
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(ROBOTS)
+
+    def __len__(self) -> int:
+        return len(ROBOTS)
+
+
+ROBOT_MODELS: Mapping[str, RobotModel] = _Models()
 
 
 def robot_model(type_name: str) -> RobotModel:
-    model = ROBOT_MODELS.get(type_name)
-    if model is None:
+    spec = ROBOTS.get(type_name)
+    if spec is None:
         raise MarkerServoError(
-            f"unknown robot type {type_name!r}; valid types: {', '.join(sorted(ROBOT_MODELS))}"
+            f"unknown robot type {type_name!r}; valid types: {', '.join(sorted(ROBOTS))}"
         )
-    return model
+    return RobotModel.from_spec(spec)
 
 
 def rate_limit(current: float, target: float, max_rate: float, dt: float) -> float:

@@ -20,9 +20,12 @@ and BGR. Lengths in metres, world frame z up (REP-103). The YAML schema::
                           upright: {x, y, z (centre), facing_deg}   # face looks along facing
                           flat: {x, y, z, heading_deg}              # face up, x along heading
                   or mount: {robot: NAME | object: NAME, <one of the above, in its frame>},
+                     (mount: {robot: NAME} alone: the robot type's marker mount,
+                      markerservo.robots),
                   motion: {path: [[x, y(, z)], ...], speed, mode: pingpong|loop|once,
                            face: ROBOT}}   # optional: keep the face turned to a robot
     cameras:   {NAME: {robot: NAME, mount: {x, y, z, pitch_deg, yaw_deg}     # onboard
+                       (no mount: the robot type's camera mount, markerservo.robots)
                        | position: [x, y, z], look_at: [x, y, z], roll_deg,  # fixed
                        intrinsics: {width, height, hfov_deg | K: [fx, fy, cx, cy] or 3x3,
                                     dist: [...], model: plumb_bob|fisheye | file: calib.yaml},
@@ -37,7 +40,7 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -47,9 +50,11 @@ import yaml
 from numpy.typing import NDArray
 
 from markerservo.camera import CameraModel
-from markerservo.errors import MarkerServoError
+from markerservo.errors import MarkerServoError, SceneError
 from markerservo.markers import canonical_dictionary_name, dictionary_size
 from markerservo.pose import forward_camera, rot_x, rot_y, rot_z, se3
+from markerservo.robots import ROBOTS
+from markerservo.robots import RobotSpec as RobotTypeSpec
 from markerservo.sim.render import Effects
 from markerservo.sim.robots import ROBOT_MODELS
 
@@ -193,75 +198,109 @@ class Scene:
     def check(self) -> None:
         """Cross-field checks for scenes built in code (the YAML path checks as it reads)."""
         where = self.source
-        names: set[str] = set()
-        for kind, items in (
-            ("walls", self.walls),
-            ("obstacles", self.obstacles),
-            ("objects", self.objects),
-            ("robots", self.robots),
-        ):
-            for it in items:
-                if it.name in names:
-                    raise MarkerServoError(f"{where}: {kind}.{it.name}: the name is used twice")
-                names.add(it.name)
+        _check_unique_names(
+            where,
+            (
+                ("walls", self.walls),
+                ("obstacles", self.obstacles),
+                ("objects", self.objects),
+                ("robots", self.robots),
+            ),
+        )
+        _check_robot_types(where, self.robots)
         robots = {r.name for r in self.robots}
-        for r in self.robots:
-            if r.type not in ROBOT_MODELS:
-                raise MarkerServoError(
-                    f"{where}: robots.{r.name}.type: unknown robot type {r.type!r}; "
-                    f"valid types: {', '.join(sorted(ROBOT_MODELS))}"
-                )
-        seen: set[int] = set()
-        mounts = robots | {o.name for o in self.objects}
-        for i, m in enumerate(self.markers):
-            f = f"{where}: markers[{i}]"
-            try:
-                m.dictionary = canonical_dictionary_name(m.dictionary)
-            except MarkerServoError as exc:
-                raise MarkerServoError(f"{f}.dictionary: {exc}") from None
-            n = dictionary_size(m.dictionary)
-            if not 0 <= m.id < n:
-                raise MarkerServoError(
-                    f"{f}.id: marker id {m.id} is not in {m.dictionary} (ids 0..{n - 1})"
-                )
-            if m.id in seen:
-                raise MarkerServoError(f"{f}.id: marker id {m.id} is used twice in the scene")
-            seen.add(m.id)
-            if not (math.isfinite(m.size) and m.size > 0):
-                raise MarkerServoError(
-                    f"{f}.size: must be a positive length in metres, got {m.size}"
-                )
-            if m.motion is not None and m.motion.face is not None and m.motion.face not in robots:
-                raise MarkerServoError(f"{f}.motion.face: no robot named {m.motion.face!r}")
-            if m.mount is not None and m.mount not in mounts:
-                raise MarkerServoError(
-                    f"{f}.mount: no robot or object named {m.mount!r} (have {sorted(mounts)})"
-                )
-        cams = set()
-        for c in self.cameras:
-            if c.name in cams:
-                raise MarkerServoError(f"{where}: cameras.{c.name}: the name is used twice")
-            cams.add(c.name)
-            if c.robot is not None and c.robot not in robots:
-                raise MarkerServoError(
-                    f"{where}: cameras.{c.name}.robot: no robot named {c.robot!r}"
-                )
-            if c.model.width is None or c.model.height is None:
-                raise MarkerServoError(
-                    f"{where}: cameras.{c.name}.intrinsics: width and height are required"
-                )
-            if not (c.fps > 0 and c.latency >= 0):
-                raise MarkerServoError(
-                    f"{where}: cameras.{c.name}: fps must be > 0 and latency >= 0"
-                )
+        _check_markers(where, self.markers, robots, robots | {o.name for o in self.objects})
+        cams = _check_cameras(where, self.cameras, robots)
         if self.controlled is not None and self.controlled not in robots:
-            raise MarkerServoError(f"{where}: controlled: no robot named {self.controlled!r}")
+            raise SceneError(f"{where}: controlled: no robot named {self.controlled!r}")
         if self.primary_camera is not None and self.primary_camera not in cams:
-            raise MarkerServoError(
-                f"{where}: primary_camera: no camera named {self.primary_camera!r}"
-            )
+            raise SceneError(f"{where}: primary_camera: no camera named {self.primary_camera!r}")
         if not self.physics_hz > 0:
-            raise MarkerServoError(f"{where}: physics_hz: must be positive")
+            raise SceneError(f"{where}: physics_hz: must be positive")
+
+
+# --- checks of a scene built in code ------------------------------------------------
+def _check_unique_names(
+    where: str, groups: Iterable[tuple[str, Sequence[WallSpec | BoxSpec | RobotSpec]]]
+) -> None:
+    """Raise for a wall, obstacle, object or robot name used twice (across all of them)."""
+    names: set[str] = set()
+    for kind, items in groups:
+        for it in items:
+            if it.name in names:
+                raise SceneError(f"{where}: {kind}.{it.name}: the name is used twice")
+            names.add(it.name)
+
+
+def _check_robot_types(where: str, robots: list[RobotSpec]) -> None:
+    """Raise for a robot whose type the simulator has no model of."""
+    for r in robots:
+        if r.type not in ROBOT_MODELS:
+            raise SceneError(
+                f"{where}: robots.{r.name}.type: unknown robot type {r.type!r}; "
+                f"valid types: {', '.join(sorted(ROBOT_MODELS))}"
+            )
+
+
+def _canonical_dictionary(name: str, prefix: str) -> str:
+    """The canonical name of a marker's dictionary; ``prefix`` names the marker in the error."""
+    try:
+        return canonical_dictionary_name(name)
+    except MarkerServoError as exc:
+        raise SceneError(f"{prefix}.dictionary: {exc}") from None
+
+
+def _check_marker(
+    prefix: str, m: MarkerSpec, seen: set[int], robots: set[str], mounts: set[str]
+) -> None:
+    """Raise for a marker id outside its dictionary or in ``seen``, a bad size or a bad name."""
+    n = dictionary_size(m.dictionary)
+    if not 0 <= m.id < n:
+        raise SceneError(f"{prefix}.id: marker id {m.id} is not in {m.dictionary} (ids 0..{n - 1})")
+    if m.id in seen:
+        raise SceneError(f"{prefix}.id: marker id {m.id} is used twice in the scene")
+    if not (math.isfinite(m.size) and m.size > 0):
+        raise SceneError(f"{prefix}.size: must be a positive length in metres, got {m.size}")
+    if m.motion is not None and m.motion.face is not None and m.motion.face not in robots:
+        raise SceneError(f"{prefix}.motion.face: no robot named {m.motion.face!r}")
+    if m.mount is not None and m.mount not in mounts:
+        raise SceneError(
+            f"{prefix}.mount: no robot or object named {m.mount!r} (have {sorted(mounts)})"
+        )
+
+
+def _check_markers(
+    where: str, markers: list[MarkerSpec], robots: set[str], mounts: set[str]
+) -> None:
+    """Check every marker in order, setting its dictionary to the canonical name."""
+    seen: set[int] = set()
+    for i, m in enumerate(markers):
+        prefix = f"{where}: markers[{i}]"
+        m.dictionary = _canonical_dictionary(m.dictionary, prefix)
+        _check_marker(prefix, m, seen, robots, mounts)
+        seen.add(m.id)
+
+
+def _check_camera(where: str, c: CameraSpec, robots: set[str]) -> None:
+    """Raise for a camera on an unknown robot, with no image size or a bad fps or latency."""
+    w = f"{where}: cameras.{c.name}"
+    if c.robot is not None and c.robot not in robots:
+        raise SceneError(f"{w}.robot: no robot named {c.robot!r}")
+    if c.model.width is None or c.model.height is None:
+        raise SceneError(f"{w}.intrinsics: width and height are required")
+    if not (c.fps > 0 and c.latency >= 0):
+        raise SceneError(f"{w}: fps must be > 0 and latency >= 0")
+
+
+def _check_cameras(where: str, cameras: list[CameraSpec], robots: set[str]) -> set[str]:
+    """Check every camera in order (names used once); returns the camera names."""
+    cams: set[str] = set()
+    for c in cameras:
+        if c.name in cams:
+            raise SceneError(f"{where}: cameras.{c.name}: the name is used twice")
+        cams.add(c.name)
+        _check_camera(where, c, robots)
+    return cams
 
 
 # --- YAML ---------------------------------------------------------------------------
@@ -274,12 +313,12 @@ def resolve_scene(name_or_path: str | Path) -> Path:
     p = Path(name_or_path)
     if p.suffix.lower() in (".yaml", ".yml") or p.exists():
         if not p.is_file():
-            raise MarkerServoError(f"scene file {p} does not exist")
+            raise SceneError(f"scene file {p} does not exist")
         return p
     builtin = SCENES_DIR / f"{name_or_path}.yaml"
     if builtin.is_file():
         return builtin
-    raise MarkerServoError(
+    raise SceneError(
         f"unknown scene {str(name_or_path)!r}; built-in scenes: {', '.join(list_scenes())}, "
         "or give the path of a .yaml file"
     )
@@ -289,11 +328,9 @@ def read_scene_dict(path: Path) -> dict[str, Any]:
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise MarkerServoError(
-            f"{path.name}: not a valid YAML file ({exc.__class__.__name__})"
-        ) from None
+        raise SceneError(f"{path.name}: not a valid YAML file ({exc.__class__.__name__})") from None
     if not isinstance(data, dict):
-        raise MarkerServoError(
+        raise SceneError(
             f"{path.name}: a scene file must be a YAML mapping (keys like robots:, markers:), "
             f"got {type(data).__name__}"
         )
@@ -330,8 +367,8 @@ class _Ctx:
         self.source = source
         self.base_dir = base_dir
 
-    def err(self, where: str, msg: str) -> MarkerServoError:
-        return MarkerServoError(f"{self.source}: {where}: {msg}")
+    def err(self, where: str, msg: str) -> SceneError:
+        return SceneError(f"{self.source}: {where}: {msg}", self.source)
 
     def mapping(self, v: Any, where: str, keys: str | None = None) -> dict[str, Any]:
         """A mapping; with ``keys`` (space-separated), any other key is an error (typos)."""
@@ -545,6 +582,31 @@ def _camera_model(ctx: _Ctx, d: Any, where: str) -> CameraModel:
     raise ctx.err(where, "missing intrinsics: give hfov_deg, K (fx, fy, cx, cy or 3x3) or file")
 
 
+def _robot_spec(scene: Scene, robot: str) -> RobotTypeSpec:
+    """The registry entry (``markerservo.robots.RobotSpec``) of a scene robot's type."""
+    return ROBOTS[next(r.type for r in scene.robots if r.name == robot)]
+
+
+def _robot_marker_default(mount: Mapping[str, Any], robot_names: set[str]) -> bool:
+    """``mount: {robot: NAME}`` with no pose: the robot type's own marker mount."""
+    return mount.get("robot") in robot_names and not any(
+        k in mount for k in ("pose", "upright", "flat")
+    )
+
+
+def _default_marker_pose(ctx: _Ctx, scene: Scene, robot: str, where: str) -> Mat:
+    spec = _robot_spec(scene, robot)
+    mk = spec.marker
+    if mk is None:
+        raise ctx.err(
+            where,
+            f"a {spec.type} has no default marker mount; give pose:, upright: or flat:",
+        )
+    if mk.kind == "upright":
+        return upright_pose(mk.x, mk.y, mk.z, mk.heading)
+    return flat_pose(mk.x, mk.y, mk.z, mk.heading)
+
+
 def _camera_pose(ctx: _Ctx, s: dict[str, Any], where: str, onboard: bool) -> Mat:
     if onboard:
         m = ctx.mapping(s.get("mount"), f"{where}.mount", "x y z pitch_deg yaw_deg")
@@ -567,7 +629,7 @@ def look_at(position: Mat, target: Mat, roll: float = 0.0) -> Mat:
     +x right and +y up, the usual map view)."""
     z = np.asarray(target, dtype=np.float64) - np.asarray(position, dtype=np.float64)
     if np.linalg.norm(z) < 1e-9:
-        raise MarkerServoError("camera position and look_at are the same point")
+        raise SceneError("camera position and look_at are the same point")
     z /= np.linalg.norm(z)
     if abs(float(z[2])) > 0.999:
         x = np.array([math.cos(roll), math.sin(roll), 0.0])
@@ -605,8 +667,8 @@ def _effects(ctx: _Ctx, d: Any, where: str) -> Effects:
             jpeg_quality=None if jq is None else int(ctx.number(s, "jpeg_quality", where)),
         )
     except MarkerServoError as exc:
-        if str(exc).startswith(ctx.source):
-            raise
+        if isinstance(exc, SceneError) and exc.source == ctx.source:
+            raise  # names the scene and the field already
         raise ctx.err(where, str(exc)) from None
 
 
@@ -649,7 +711,10 @@ def _marker(
                 raise ctx.err(f"{where}.mount", f"no robot or object named {mount!r}")
             src = mm
             where = f"{where}.mount"
-        T = _pose_from(ctx, src, where)
+        if _robot_marker_default(src, robot_names):
+            T = _default_marker_pose(ctx, scene, str(src["robot"]), where)
+        else:
+            T = _pose_from(ctx, src, where)
     spec = MarkerSpec(mid, size, T, dname, mount, None, quiet)
     if m.get("motion") is not None:
         mo = ctx.mapping(m["motion"], f"{where}.motion", "path speed mode face")
@@ -674,111 +739,111 @@ def _marker(
     return spec
 
 
-def validate(
-    data: Mapping[str, Any], source: str = "<scene>", base_dir: Path | None = None
-) -> Scene:
-    """Turn a scene mapping (parsed YAML) into a checked ``Scene``."""
-    ctx = _Ctx(source, base_dir)
+def _check_top_keys(ctx: _Ctx, data: Mapping[str, Any]) -> None:
+    """Raise for top-level keys a scene does not have (typos)."""
     unknown = set(data) - _TOP_KEYS
     if unknown:
         raise ctx.err(
             ", ".join(sorted(unknown)),
             f"unknown key(s); a scene has {', '.join(sorted(_TOP_KEYS))}",
         )
-    scene = Scene(name=str(data.get("name", Path(source).stem)), source=source)
-    scene.physics_hz = ctx.number(data, "physics_hz", "scene", 100.0, positive=True)
-    scene.background_color = ctx.color(data.get("background"), "background", (90, 90, 90))
 
-    fl = ctx.mapping(data.get("floor"), "floor", "color texture extent")
+
+def _floor_texture(ctx: _Ctx, v: Any) -> NDArray[np.uint8]:
+    """The floor texture image (BGR) read from the file ``floor.texture`` names."""
+    import cv2
+
+    p = ctx.path(v, "floor.texture")
+    img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+    if img is None:
+        raise ctx.err("floor.texture", f"cannot read image {p}")
+    return np.asarray(img, dtype=np.uint8)
+
+
+def _floor(ctx: _Ctx, fl: Mapping[str, Any]) -> FloorSpec:
+    """The floor from the ``floor:`` mapping: colour, extent and texture."""
     ext = fl.get("extent")
     floor = FloorSpec(color=ctx.color(fl.get("color"), "floor.color", (150, 160, 165)))
     if ext is not None:
         e = ctx.vector(ext, 4, "floor.extent")
         floor.extent = (e[0], e[1], e[2], e[3])
     if "texture" in fl:
-        import cv2
+        floor.texture = _floor_texture(ctx, fl["texture"])
+    return floor
 
-        p = ctx.path(fl["texture"], "floor.texture")
-        img = cv2.imread(str(p), cv2.IMREAD_COLOR)
-        if img is None:
-            raise ctx.err("floor.texture", f"cannot read image {p}")
-        floor.texture = np.asarray(img, dtype=np.uint8)
-    scene.floor = floor
 
-    if data.get("room") is not None:
-        r = ctx.mapping(data["room"], "room", "size center wall_height wall_color")
-        size = ctx.vector(r.get("size"), 2, "room.size")
-        if min(size) <= 0:
-            raise ctx.err("room.size", f"must be positive, got {size}")
-        cx, cy = ctx.vector(r.get("center", [0, 0]), 2, "room.center")
-        hgt = ctx.number(r, "wall_height", "room", 0.5, positive=True)
-        col = ctx.color(r.get("wall_color"), "room.wall_color", (200, 205, 210))
-        hx, hy = size[0] / 2, size[1] / 2
-        pts = [(cx - hx, cy - hy), (cx + hx, cy - hy), (cx + hx, cy + hy), (cx - hx, cy + hy)]
-        for k in range(4):
-            scene.walls.append(
-                WallSpec(f"room_wall_{k}", pts[k], pts[(k + 1) % 4], hgt, 0.05, col, True)
-            )
-        if ext is None:
-            m = 0.5
-            scene.floor.extent = (cx - hx - m, cy - hy - m, cx + hx + m, cy + hy + m)
+def _room(ctx: _Ctx, raw: Any) -> tuple[list[WallSpec], tuple[float, float, float, float]]:
+    """The four boundary walls of ``room:`` and the floor extent it implies (0.5 m margin)."""
+    r = ctx.mapping(raw, "room", "size center wall_height wall_color")
+    size = ctx.vector(r.get("size"), 2, "room.size")
+    if min(size) <= 0:
+        raise ctx.err("room.size", f"must be positive, got {size}")
+    cx, cy = ctx.vector(r.get("center", [0, 0]), 2, "room.center")
+    hgt = ctx.number(r, "wall_height", "room", 0.5, positive=True)
+    col = ctx.color(r.get("wall_color"), "room.wall_color", (200, 205, 210))
+    hx, hy = size[0] / 2, size[1] / 2
+    pts = [(cx - hx, cy - hy), (cx + hx, cy - hy), (cx + hx, cy + hy), (cx - hx, cy + hy)]
+    walls = [
+        WallSpec(f"room_wall_{k}", pts[k], pts[(k + 1) % 4], hgt, 0.05, col, True) for k in range(4)
+    ]
+    m = 0.5
+    return walls, (cx - hx - m, cy - hy - m, cx + hx + m, cy + hy + m)
 
-    for name, s in _named(ctx, data.get("walls"), "walls", "from to height thickness color"):
-        w = f"walls.{name}"
-        a = ctx.vector(s.get("from"), 2, f"{w}.from")
-        b = ctx.vector(s.get("to"), 2, f"{w}.to")
-        scene.walls.append(
-            WallSpec(
-                name, (a[0], a[1]), (b[0], b[1]),
-                ctx.number(s, "height", w, 0.5, positive=True),
-                ctx.number(s, "thickness", w, 0.05, positive=True),
-                ctx.color(s.get("color"), f"{w}.color", (200, 205, 210)),
-            )
-        )  # fmt: skip
 
-    for name, s in _named(ctx, data.get("obstacles"), "obstacles", _BOX_KEYS):
-        scene.obstacles.append(_box(ctx, name, s, f"obstacles.{name}", COLORS["red"]))
+def _wall(ctx: _Ctx, name: str, s: dict[str, Any]) -> WallSpec:
+    """One entry of ``walls:``."""
+    w = f"walls.{name}"
+    a = ctx.vector(s.get("from"), 2, f"{w}.from")
+    b = ctx.vector(s.get("to"), 2, f"{w}.to")
+    return WallSpec(
+        name, (a[0], a[1]), (b[0], b[1]),
+        ctx.number(s, "height", w, 0.5, positive=True),
+        ctx.number(s, "thickness", w, 0.05, positive=True),
+        ctx.color(s.get("color"), f"{w}.color", (200, 205, 210)),
+    )  # fmt: skip
 
-    object_markers: list[tuple[str, list[Any], str]] = []
-    for name, s in _named(ctx, data.get("objects"), "objects", _BOX_KEYS + " markers"):
-        w = f"objects.{name}"
-        box = _box(ctx, name, s, w, COLORS["wood"])
-        scene.objects.append(box)
-        object_markers.append((name, s.get("markers") or [], w))
 
-    for name, s in _named(ctx, data.get("robots"), "robots", _ROBOT_KEYS):
-        w = f"robots.{name}"
-        typ = s.get("type")
-        if typ not in ROBOT_MODELS:
-            raise ctx.err(
-                f"{w}.type",
-                f"unknown robot type {typ!r}; valid types: {', '.join(sorted(ROBOT_MODELS))}",
-            )
-        pose = ctx.vector(s.get("pose", [0, 0, 0]), 3, f"{w}.pose")
-        rs = RobotSpec(name, str(typ), pose[0], pose[1], math.radians(pose[2]))
-        if s.get("path") is not None:
-            pts = s["path"]
-            if not isinstance(pts, list) or len(pts) < 2:
-                raise ctx.err(f"{w}.path", "give a list of at least two [x, y] waypoints")
-            rs.path = np.array([ctx.vector(p, 2, f"{w}.path[{i}]") for i, p in enumerate(pts)])
-            rs.path_speed = ctx.number(s, "path_speed", w, 0.1, positive=True)
-            rs.path_mode = _path_mode(ctx, s.get("path_mode"), f"{w}.path_mode", "loop")
-        noise = ctx.mapping(s.get("noise"), f"{w}.noise", "slip odom_drift")
-        rs.slip_noise = ctx.number(noise, "slip", f"{w}.noise", 0.0, nonneg=True)
-        rs.odom_noise = ctx.number(noise, "odom_drift", f"{w}.noise", 0.0, nonneg=True)
-        lim = ctx.mapping(s.get("limits"), f"{w}.limits")
-        try:
-            ROBOT_MODELS[rs.type].with_limits(lim)
-        except MarkerServoError as exc:
-            raise ctx.err(f"{w}.limits", str(exc)) from None
-        rs.limits = {k: float(v) for k, v in lim.items()}
-        if s.get("color") is not None:
-            rs.color = ctx.color(s.get("color"), f"{w}.color", (60, 60, 60))
-        if s.get("controlled"):
-            scene.controlled = name
-        scene.robots.append(rs)
+def _robot_path(ctx: _Ctx, s: dict[str, Any], w: str) -> tuple[Mat, float, PathMode]:
+    """A scripted robot's waypoints (Nx2), speed and mode."""
+    pts = s["path"]
+    if not isinstance(pts, list) or len(pts) < 2:
+        raise ctx.err(f"{w}.path", "give a list of at least two [x, y] waypoints")
+    path = np.array([ctx.vector(p, 2, f"{w}.path[{i}]") for i, p in enumerate(pts)])
+    speed = ctx.number(s, "path_speed", w, 0.1, positive=True)
+    return path, speed, _path_mode(ctx, s.get("path_mode"), f"{w}.path_mode", "loop")
 
-    raw_markers = data.get("markers") or []
+
+def _robot(ctx: _Ctx, name: str, s: dict[str, Any]) -> RobotSpec:
+    """One entry of ``robots:``: type, pose, path, noise, limits and colour."""
+    w = f"robots.{name}"
+    typ = s.get("type")
+    if typ not in ROBOT_MODELS:
+        raise ctx.err(
+            f"{w}.type",
+            f"unknown robot type {typ!r}; valid types: {', '.join(sorted(ROBOT_MODELS))}",
+        )
+    pose = ctx.vector(s.get("pose", [0, 0, 0]), 3, f"{w}.pose")
+    rs = RobotSpec(name, str(typ), pose[0], pose[1], math.radians(pose[2]))
+    if s.get("path") is not None:
+        rs.path, rs.path_speed, rs.path_mode = _robot_path(ctx, s, w)
+    noise = ctx.mapping(s.get("noise"), f"{w}.noise", "slip odom_drift")
+    rs.slip_noise = ctx.number(noise, "slip", f"{w}.noise", 0.0, nonneg=True)
+    rs.odom_noise = ctx.number(noise, "odom_drift", f"{w}.noise", 0.0, nonneg=True)
+    lim = ctx.mapping(s.get("limits"), f"{w}.limits")
+    try:
+        ROBOT_MODELS[rs.type].with_limits(lim)
+    except MarkerServoError as exc:
+        raise ctx.err(f"{w}.limits", str(exc)) from None
+    rs.limits = {k: float(v) for k, v in lim.items()}
+    if s.get("color") is not None:
+        rs.color = ctx.color(s.get("color"), f"{w}.color", (60, 60, 60))
+    return rs
+
+
+def _marker_entries(
+    ctx: _Ctx, raw_markers: Any, object_markers: list[tuple[str, Any, str]]
+) -> list[tuple[str, Any, str | None]]:
+    """(where, raw marker, object name or None) of ``markers:`` then of every object's."""
     if not isinstance(raw_markers, list):
         raise ctx.err("markers", "expected a list of markers")
     entries: list[tuple[str, Any, str | None]] = [
@@ -788,29 +853,75 @@ def validate(
         if not isinstance(lst, list):
             raise ctx.err(f"{w}.markers", "expected a list of markers")
         entries += [(f"{w}.markers[{i}]", m, oname) for i, m in enumerate(lst)]
+    return entries
+
+
+def _camera(
+    ctx: _Ctx, scene: Scene, name: str, s: dict[str, Any], robot_names: set[str]
+) -> CameraSpec:
+    """One entry of ``cameras:``: robot, intrinsics, pose (or the robot type's), timing, effects."""
+    w = f"cameras.{name}"
+    robot = s.get("robot")
+    if robot is not None and robot not in robot_names:
+        raise ctx.err(f"{w}.robot", f"no robot named {robot!r} (have {sorted(robot_names)})")
+    model = _camera_model(ctx, s.get("intrinsics"), f"{w}.intrinsics")
+    model = CameraModel(model.K, model.dist, model.width, model.height, model.model, name)
+    default = None if robot is None or "mount" in s else _robot_spec(scene, str(robot)).camera
+    return CameraSpec(
+        name=name,
+        model=model,
+        pose=(
+            _camera_pose(ctx, s, w, robot is not None) if default is None else default.T_base_cam()
+        ),
+        robot=None if robot is None else str(robot),
+        fps=ctx.number(s, "fps", w, 30.0, positive=True),
+        latency=ctx.number(s, "latency", w, 0.0, nonneg=True),
+        effects=_effects(ctx, s.get("effects"), f"{w}.effects"),
+    )
+
+
+def validate(
+    data: Mapping[str, Any], source: str = "<scene>", base_dir: Path | None = None
+) -> Scene:
+    """Turn a scene mapping (parsed YAML) into a checked ``Scene``."""
+    ctx = _Ctx(source, base_dir)
+    _check_top_keys(ctx, data)
+    scene = Scene(name=str(data.get("name", Path(source).stem)), source=source)
+    scene.physics_hz = ctx.number(data, "physics_hz", "scene", 100.0, positive=True)
+    scene.background_color = ctx.color(data.get("background"), "background", (90, 90, 90))
+
+    fl = ctx.mapping(data.get("floor"), "floor", "color texture extent")
+    scene.floor = _floor(ctx, fl)
+    if data.get("room") is not None:
+        room_walls, room_extent = _room(ctx, data["room"])
+        scene.walls += room_walls
+        if fl.get("extent") is None:
+            scene.floor.extent = room_extent
+
+    for name, s in _named(ctx, data.get("walls"), "walls", "from to height thickness color"):
+        scene.walls.append(_wall(ctx, name, s))
+
+    for name, s in _named(ctx, data.get("obstacles"), "obstacles", _BOX_KEYS):
+        scene.obstacles.append(_box(ctx, name, s, f"obstacles.{name}", COLORS["red"]))
+
+    object_markers: list[tuple[str, Any, str]] = []
+    for name, s in _named(ctx, data.get("objects"), "objects", _BOX_KEYS + " markers"):
+        w = f"objects.{name}"
+        scene.objects.append(_box(ctx, name, s, w, COLORS["wood"]))
+        object_markers.append((name, s.get("markers") or [], w))
+
+    for name, s in _named(ctx, data.get("robots"), "robots", _ROBOT_KEYS):
+        scene.robots.append(_robot(ctx, name, s))
+        if s.get("controlled"):
+            scene.controlled = name
+
     seen: dict[int, str] = {}
-    for where, raw, obj in entries:
+    for where, raw, obj in _marker_entries(ctx, data.get("markers") or [], object_markers):
         scene.markers.append(_marker(ctx, scene, raw, where, obj, seen))
     robot_names = {r.name for r in scene.robots}
 
     for name, s in _named(ctx, data.get("cameras"), "cameras", _CAMERA_KEYS):
-        w = f"cameras.{name}"
-        robot = s.get("robot")
-        if robot is not None and robot not in robot_names:
-            raise ctx.err(f"{w}.robot", f"no robot named {robot!r} (have {sorted(robot_names)})")
-        model = _camera_model(ctx, s.get("intrinsics"), f"{w}.intrinsics")
-        model = CameraModel(model.K, model.dist, model.width, model.height, model.model, name)
-        scene.cameras.append(
-            CameraSpec(
-                name=name,
-                model=model,
-                pose=_camera_pose(ctx, s, w, robot is not None),
-                robot=None if robot is None else str(robot),
-                fps=ctx.number(s, "fps", w, 30.0, positive=True),
-                latency=ctx.number(s, "latency", w, 0.0, nonneg=True),
-                effects=_effects(ctx, s.get("effects"), f"{w}.effects"),
-            )
-        )
+        scene.cameras.append(_camera(ctx, scene, name, s, robot_names))
     if data.get("controlled") is not None:
         scene.controlled = str(data["controlled"])
     if data.get("primary_camera") is not None:

@@ -616,7 +616,7 @@ class World:
             T = _T_world_base(x, y, th)
             decals = self._decals_on(r.name, T)
             c = (x + m.body_offset * math.cos(th), y + m.body_offset * math.sin(th))
-            if m.type == "turtlebot3_burger":
+            if m.body_shape == "prism":
                 items.append(
                     prism_solid(r.name, c, max(m.body_size[:2]) / 2, m.body_size[2], m.body_color,
                                 8, 0.0, th, decals)

@@ -26,7 +26,7 @@ cameras:
     effects: {noise_sigma: 2.0}
   front:
     robot: tb3
-    mount: {x: 0.04, y: 0.0, z: 0.10}
+    # no mount: the Burger's camera mount (markerservo.robots)
     intrinsics: {width: 640, height: 480, hfov_deg: 62.2}
     fps: 15
 primary_camera: overhead
@@ -37,7 +37,9 @@ obstacles:
 markers:
   - id: 0
     size: 0.15
-    mount: {robot: tb3, flat: {x: -0.032, y: 0.0, z: 0.193, heading_deg: 0}}
+    # The Burger's marker mount (markerservo.robots): flat on the top plate, centred over
+    # the body (x -0.032 m in base_link), 0.193 m up, x axis forward.
+    mount: {robot: tb3}
   - id: 1
     size: 0.15
     flat: {x: 0.7, y: 0.45, z: 0.0005, heading_deg: 90}

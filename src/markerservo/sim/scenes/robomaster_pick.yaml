@@ -25,8 +25,8 @@ robots:
 cameras:
   arm:
     robot: robomaster
-    # On the arm above the gripper, kept level by the gimbal (seed 001, section 2.4).
-    mount: {x: 0.12, y: 0.0, z: 0.22, pitch_deg: 0}
+    # On the arm above the gripper, kept level by the gimbal (seed 001, section 2.4): no
+    # mount, the RoboMaster EP's camera mount (markerservo.robots: x 0.12, z 0.22, level).
     # Optimal camera matrix from the spec sheet (seed 001, section 2.3.2): 120 deg FOV.
     # 640x360: the EP streams 360p/540p/720p, and seed 001 section 4.1.3 works with a "low
     # camera resolution" (also 3x faster to render and detect than 1280x720).
@@ -60,5 +60,6 @@ markers:
   - id: 74
     size: 0.08
     # An upright tile at the back of the Thymio, facing the follower (seed 001, 4.1.3), on a
-    # mast: centred 0.2 m up, so that a box carried 0.12 m up does not hide its lower edge.
-    mount: {robot: thymio, upright: {x: -0.045, y: 0.0, z: 0.2, facing_deg: 180}}
+    # mast: centred 0.2 m up, so that a box carried 0.12 m up does not hide its lower edge
+    # (the Thymio's marker mount in markerservo.robots: x -0.045, z 0.2, facing back).
+    mount: {robot: thymio}

@@ -13,7 +13,7 @@ robots:
 cameras:
   front:
     robot: tb3
-    mount: {x: 0.04, y: 0.0, z: 0.10, pitch_deg: 0}
+    # no mount: the Burger's camera mount (markerservo.robots: x 0.04, z 0.10, level)
     intrinsics: {width: 640, height: 480, hfov_deg: 62.2}
     fps: 30
     effects: {noise_sigma: 2.0}
