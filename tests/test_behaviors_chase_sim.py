@@ -9,32 +9,27 @@ import pytest
 
 from markerservo.behaviors import make_behavior
 from markerservo.behaviors.chase import STOPPED, TRACK
-from markerservo.control.limits import TURTLEBOT3_BURGER, Limiter
-from markerservo.markers import Detector
-from markerservo.messages import Command, Observation
-from markerservo.perception import Perception
-from markerservo.pose import MarkerSizes
+from markerservo.runner import build_loop
 
 sim = pytest.importorskip("markerservo.sim")
 
 
+def _step(world, loop, name):  # type: ignore[no-untyped-def]
+    """One simulator step driving the servo loop (what the runner does, without recording)."""
+    so = world.step(loop.last_command)
+    return so, loop.step(so.images.get(name), so.time, so.odometry, world.dt,
+                         stamp=so.stamps.get(name, so.time))  # fmt: skip
+
+
 def test_chase_scene_stops_20cm_in_front_of_the_marker() -> None:
     world = sim.World.from_scene("chase", seed=0)
-    cam = world.cameras["front"]
-    assert cam.T_base_cam is not None
-    perception = Perception(cam.model, Detector("DICT_5X5_250"), MarkerSizes(0.10), cam.T_base_cam)
     behavior = make_behavior("chase")
-    limiter = Limiter(TURTLEBOT3_BURGER)
-    cmd = Command.stop()
+    loop, name = build_loop(world, behavior)
+    assert name == "front"
     t_stop = None
     for _ in range(int(25 / world.dt)):
-        so = world.step(cmd)
-        if "front" in so.images:
-            obs, _ = perception.observe(so.images["front"], so.stamps["front"], so.odometry)
-            obs = Observation(obs.t, obs.markers, so.odometry, obs.camera, obs.T_base_cam)
-        else:
-            obs = Observation(so.time, (), so.odometry, cam.model, cam.T_base_cam, False)
-        cmd = limiter.apply(behavior.step(obs), world.dt)
+        so, step = _step(world, loop, name)
+        cmd = step.command
         if behavior.state == STOPPED:
             t_stop = so.time
             break
@@ -57,20 +52,12 @@ def test_chase_scene_stops_20cm_in_front_of_the_marker() -> None:
 
 def test_search_and_stop_in_the_sim_stop_resume_stop() -> None:
     world = sim.World.from_scene("chase", seed=1)
-    cam = world.cameras["front"]
-    assert cam.T_base_cam is not None
-    perception = Perception(cam.model, Detector("DICT_5X5_250"), MarkerSizes(0.10), cam.T_base_cam)
     b = make_behavior("search-and-stop")
-    limiter = Limiter(TURTLEBOT3_BURGER)
-    cmd = Command.stop()
+    loop, name = build_loop(world, b)
     hidden_at = shown_at = None
     for k in range(int(30 / world.dt)):
-        so = world.step(cmd)
-        if "front" in so.images:
-            obs, _ = perception.observe(so.images["front"], so.stamps["front"], so.odometry)
-        else:
-            obs = Observation(so.time, (), so.odometry, cam.model, cam.T_base_cam, False)
-        cmd = limiter.apply(b.step(obs), world.dt)
+        so, step = _step(world, loop, name)
+        cmd = step.command
         stops = [e for e in b.transitions if e.to_state == "STOPPED"]
         if hidden_at is None and stops and k > 10:
             world.set_marker_visible(0, False)  # take the marker away

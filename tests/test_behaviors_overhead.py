@@ -39,7 +39,7 @@ def obs_of(sim: SimObservation) -> Observation:
 def test_registry_params_and_bad_input() -> None:
     b = make_behavior("overhead_nav", margin="0.06", bounds="-1,-0.75,1,0.75")
     assert isinstance(b, OverheadNav) and b.params.margin == 0.06
-    assert b.state == "PLAN" and b.needs_image and b.camera_mount == "fixed"
+    assert b.state == "PLAN" and b.contract.needs_image and b.contract.camera == "fixed"
     with pytest.raises(MarkerServoError, match="must differ"):
         make_behavior("overhead-nav", robot_id=1)
     with pytest.raises(MarkerServoError, match="bounds"):

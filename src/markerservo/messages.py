@@ -1,4 +1,4 @@
-"""The data that flows between layers: observations in, commands out (DESIGN.md)."""
+"""The data that flows between layers: observations in, commands out (docs/design.md)."""
 
 from __future__ import annotations
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from markerservo.behaviors.base import Behavior, Transition, select_target
+from markerservo.behaviors.base import Behavior, Contract, Goal, Transition, select_target
 from markerservo.behaviors.chase import ChaseBehavior, ChaseBehaviorParams
 from markerservo.behaviors.overhead_nav import OverheadNav, OverheadNavParams
 from markerservo.behaviors.pick_and_follow import PickAndFollow, PickAndFollowParams
@@ -42,6 +42,8 @@ __all__ = [
     "BehaviorFactory",
     "ChaseBehavior",
     "ChaseBehaviorParams",
+    "Contract",
+    "Goal",
     "OverheadNav",
     "OverheadNavParams",
     "PickAndFollow",

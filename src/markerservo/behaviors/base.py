@@ -12,15 +12,55 @@ import math
 import types
 import typing
 from abc import ABC, abstractmethod
-from typing import Any, ClassVar, Generic, NamedTuple, TypeVar
+from dataclasses import dataclass
+from typing import Any, ClassVar, Generic, Literal, NamedTuple, TypeVar
 
 import numpy as np
+from numpy.typing import NDArray
 
-from markerservo.errors import MarkerServoError
+from markerservo.camera import CameraModel
+from markerservo.errors import MarkerServoError, ParameterError
 from markerservo.messages import Command, MarkerObservation, Observation
 
 P = TypeVar("P")
 NAN = math.nan
+
+CameraMount = Literal["onboard", "fixed"]
+GoalKind = Literal["stand_off", "park", "handover", "none"]
+# seed 000's stop band, the default tolerance a goal is judged and plotted against
+SEED_DISTANCE_TOLERANCE_M = 0.05
+SEED_HEADING_TOLERANCE_RAD = math.radians(10.0)
+
+
+@dataclass(frozen=True)
+class Contract:
+    """What a behaviour needs from the shell that runs it, declared once on its class.
+
+    ``camera``: "onboard" (a camera on the robot; marker poses arrive in base_link) or
+    "fixed" (a camera in the world, e.g. overhead: the shell calls ``set_camera`` with its
+    calibration and extrinsics once, and marker poses in base_link mean nothing).
+    ``needs_image``: the shell puts the frame into ``Observation.image``.
+    ``goal_states``: states in which the behaviour holds its goal (a run that stays in one
+    for its settle time ends there).
+    """
+
+    camera: CameraMount = "onboard"
+    needs_image: bool = False
+    goal_states: frozenset[str] = frozenset({"STOPPED", "DONE"})
+
+
+@dataclass(frozen=True)
+class Goal:
+    """What the behaviour is trying to achieve, in world terms, for a judge that knows the
+    truth (the simulator): stand off ``distance`` in front of marker ``marker_id`` (chase),
+    park on marker ``marker_id`` (overhead-nav), hand a box over (pick-and-follow), or
+    nothing to judge. The tolerances are the goal's band (also drawn on errors.png)."""
+
+    kind: GoalKind = "none"
+    marker_id: int | None = None
+    distance: float = 0.0
+    distance_tolerance: float = SEED_DISTANCE_TOLERANCE_M
+    heading_tolerance: float = SEED_HEADING_TOLERANCE_RAD
 
 
 class Transition(NamedTuple):
@@ -87,7 +127,7 @@ def _coerce(name: str, value: Any, default: Any, hint: Any) -> Any:
                 raise ValueError(value)
             return int(value)
     except (TypeError, ValueError) as exc:
-        raise MarkerServoError(f"parameter {name}: cannot use {value!r}") from exc
+        raise ParameterError(f"parameter {name}: cannot use {value!r}") from exc
     return value
 
 
@@ -99,7 +139,7 @@ def build_params(cls: type[P], params: P | None, overrides: dict[str, Any], owne
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = sorted(set(overrides) - set(fields))
     if unknown:
-        raise MarkerServoError(
+        raise ParameterError(
             f"behaviour {owner!r} has no parameter(s) {', '.join(unknown)}; "
             f"valid: {', '.join(sorted(fields))}"
         )
@@ -112,16 +152,25 @@ def build_params(cls: type[P], params: P | None, overrides: dict[str, Any], owne
 
 
 class Behavior(ABC, Generic[P]):
-    """Base class of the behaviours (contract used by the sim runner and the ROS node).
+    """Base class of the behaviours: what the simulator runner, the benchmarks and the ROS
+    servo node (all through ``markerservo.loop.ServoLoop``) rely on, and nothing else.
+
+    A subclass sets ``name``, ``params_type`` (a frozen dataclass of its parameters: the
+    single source of their defaults), ``initial_state`` and, when it differs from the
+    default, ``contract``; it implements ``_step`` and may override the hooks below
+    (``set_camera``, ``goal``, ``target_seen``, ``draw_overlay``, ``artifacts``,
+    ``planned_path``, ``run_metrics``), whose defaults do nothing.
 
     ``state`` is the current state name in upper case; ``done`` / ``success`` / ``reason``
     tell how it ended (``reason`` also says why it FAILED); ``transitions`` lists every state
-    change and ``pop_events()`` returns those not yet collected.
+    change and ``pop_events()`` returns those not yet collected. docs/behaviors.md has a
+    complete user-written example.
     """
 
     name: ClassVar[str] = "behavior"
     params_type: ClassVar[type[Any]]
     initial_state: ClassVar[str] = "IDLE"
+    contract: ClassVar[Contract] = Contract()
 
     def __init__(self, params: P | None = None, **overrides: Any) -> None:
         self.params: P = build_params(self.params_type, params, overrides, self.name)
@@ -161,6 +210,42 @@ class Behavior(ABC, Generic[P]):
 
     def telemetry(self) -> dict[str, float]:
         return dict(self._telemetry)
+
+    # -- hooks (defaults: nothing to do) ------------------------------------------------------
+    def set_camera(self, camera: CameraModel, T_world_cam: NDArray[Any] | None) -> None:
+        """A fixed-camera behaviour's camera: calibration and pose in the world (None:
+        unknown). Called once by the shell before the first step."""
+        if self.contract.camera == "fixed":
+            raise MarkerServoError(f"behaviour {self.name!r} must implement set_camera")
+
+    def goal(self) -> Goal:
+        """What success means in world terms (the simulator's judge uses it)."""
+        return Goal()
+
+    def target_seen(self, obs: Observation) -> bool:
+        """Whether this step's observation shows what the behaviour is after (the
+        detection-rate metrics, the ROS servo's lost-target watchdog): the marker named by
+        its telemetry's ``target_id``, or any usable marker when it names none."""
+        tid = self._telemetry.get("target_id", NAN)
+        if math.isfinite(tid):
+            return any(m.id == int(tid) and usable(m) for m in obs.markers)
+        return any(usable(m) for m in obs.markers)
+
+    def draw_overlay(self, image: NDArray[Any]) -> NDArray[Any]:
+        """The camera frame with the behaviour's own drawing (the run video); unchanged."""
+        return image
+
+    def artifacts(self) -> dict[str, NDArray[np.uint8]]:
+        """Extra images for the run directory, by file name (e.g. overhead-nav's map.png)."""
+        return {}
+
+    def planned_path(self) -> NDArray[np.float64] | None:
+        """The first planned path as Nx2 world x, y (drawn on trajectory.png), if any."""
+        return None
+
+    def run_metrics(self) -> dict[str, Any]:
+        """Extra numbers for metrics.json."""
+        return {}
 
     def pop_events(self) -> list[Transition]:
         new = self.transitions[self._popped :]

@@ -13,9 +13,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from markerservo.behaviors.base import NAN, Behavior, select_target
+from markerservo.behaviors.base import NAN, Behavior, Goal, select_target
 from markerservo.control.chase import ChaseParams, chase_command
-from markerservo.errors import MarkerServoError
+from markerservo.errors import ParameterError
 from markerservo.messages import Command, MarkerObservation, Observation
 
 SEARCH, TRACK, STOPPED, LOST = "SEARCH", "TRACK", "STOPPED", "LOST"
@@ -55,11 +55,11 @@ class ChaseBehaviorParams:
     def __post_init__(self) -> None:
         self.chase  # noqa: B018 -- validates the law's numbers
         if not (math.isfinite(self.search_w) and self.search_w != 0):
-            raise MarkerServoError("chase: search_w must be a non-zero finite rate (rad/s)")
+            raise ParameterError("chase: search_w must be a non-zero finite rate (rad/s)")
         if not (self.lost_timeout >= 0 and self.max_stale_time >= 0):
-            raise MarkerServoError("chase: lost_timeout and max_stale_time must be >= 0 s")
+            raise ParameterError("chase: lost_timeout and max_stale_time must be >= 0 s")
         if self.resume_distance < self.stop_distance or self.resume_angle < self.stop_angle:
-            raise MarkerServoError("chase: resume thresholds must be >= the stop thresholds")
+            raise ParameterError("chase: resume thresholds must be >= the stop thresholds")
 
     @property
     def chase(self) -> ChaseParams:
@@ -78,6 +78,12 @@ class ChaseBehavior(Behavior[ChaseBehaviorParams]):
     name = "chase"
     params_type = ChaseBehaviorParams
     initial_state = SEARCH
+
+    def goal(self) -> Goal:
+        """Stand d_desired in front of the marker it servoes on, within seed 000's band."""
+        tid = self._telemetry.get("target_id", NAN)
+        marker = int(tid) if math.isfinite(tid) else self.params.target_id
+        return Goal("stand_off", marker, self.params.d_desired)
 
     def reset(self) -> None:
         super().reset()

@@ -50,12 +50,12 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from markerservo.behaviors.base import NAN, Behavior
+from markerservo.behaviors.base import NAN, Behavior, Contract, Goal
 from markerservo.camera import CameraModel
 from markerservo.control.waypoint import DONE as WP_DONE
 from markerservo.control.waypoint import PARK as WP_PARK
 from markerservo.control.waypoint import WaypointFollower, WaypointParams
-from markerservo.errors import MarkerServoError
+from markerservo.errors import MarkerServoError, ParameterError, PlanFailure
 from markerservo.markers import Detection, Detector, default_parameters
 from markerservo.messages import Command, Observation
 from markerservo.planning import (
@@ -71,13 +71,20 @@ from markerservo.planning import (
     plan_path,
 )
 from markerservo.pose import wrap_angle
+from markerservo.robots import ROBOTS
 
 PLAN, FOLLOW, PARK, DONE, FAILED = "PLAN", "FOLLOW", "PARK", "DONE", "FAILED"
+
+# Seed 002's robot: its radius, marker mount and velocity bounds are the defaults.
+_BURGER = ROBOTS["turtlebot3_burger"]
+_BURGER_MARKER = _BURGER.marker_mount()
 
 # Seed 002's parking acceptance: "until the error goes lower than 5 degrees".
 SEED_PARK_TOLERANCE = math.radians(5.0)
 # Plan failures that may clear up on a later frame (markers hidden for a moment).
-_WAIT_REASONS = ("robot marker", "target marker", "no ground plane")
+_WAIT_FAILURES = frozenset(
+    {PlanFailure.ROBOT_NOT_SEEN, PlanFailure.TARGET_NOT_SEEN, PlanFailure.NO_FLOOR}
+)
 
 
 @dataclass(frozen=True)
@@ -104,10 +111,10 @@ class OverheadNavParams:
     refine_edges: bool = True  # edge-fitted corners: heading bias ~1.2 -> ~0.5 deg
     cell_m: float = 0.025
     cell_px: int = 40
-    robot_radius: float = 0.105
+    robot_radius: float = _BURGER.footprint.radius
     margin: float = 0.05
-    robot_marker_height: float = 0.193
-    robot_marker_offset: tuple[float, float] = (-0.032, 0.0)
+    robot_marker_height: float = _BURGER_MARKER.height
+    robot_marker_offset: tuple[float, float] = _BURGER_MARKER.offset
     target_marker_height: float = 0.0
     bounds: tuple[float, float, float, float] | None = (-1.0, -0.75, 1.0, 0.75)
     hsv: str = ""
@@ -117,8 +124,8 @@ class OverheadNavParams:
     realign_threshold: float = math.radians(15.0)
     reach_tolerance: float = 0.045
     park_tolerance: float = math.radians(2.0)
-    v_max: float = 0.22
-    w_max: float = 2.84
+    v_max: float = _BURGER.limits.v_max
+    w_max: float = _BURGER.limits.w_max
     corridor_m: float = 0.03
     obstacle_check_s: float = 1.0
     obstacle_change_cells: int = 3
@@ -129,7 +136,7 @@ class OverheadNavParams:
 
     def __post_init__(self) -> None:
         if self.robot_id == self.target_id:
-            raise MarkerServoError(
+            raise ParameterError(
                 f"overhead-nav: robot_id and target_id must differ (both {self.robot_id})"
             )
         positive = {
@@ -144,7 +151,7 @@ class OverheadNavParams:
         }
         for key, val in positive.items():
             if not (math.isfinite(val) and val > 0):
-                raise MarkerServoError(f"overhead-nav: {key} must be > 0, got {val}")
+                raise ParameterError(f"overhead-nav: {key} must be > 0, got {val}")
         nonneg = {
             "cell_m": self.cell_m,
             "robot_radius": self.robot_radius,
@@ -155,17 +162,17 @@ class OverheadNavParams:
         }
         for key, val in nonneg.items():
             if not (math.isfinite(val) and val >= 0):
-                raise MarkerServoError(f"overhead-nav: {key} must be >= 0, got {val}")
+                raise ParameterError(f"overhead-nav: {key} must be >= 0, got {val}")
         if self.cell_m == 0 and self.cell_px < 1:
-            raise MarkerServoError("overhead-nav: give cell_m > 0 (m) or cell_px >= 1 (pixels)")
+            raise ParameterError("overhead-nav: give cell_m > 0 (m) or cell_px >= 1 (pixels)")
         if self.obstacle_change_cells < 1 or self.max_replans < 0:
-            raise MarkerServoError(
+            raise ParameterError(
                 "overhead-nav: obstacle_change_cells must be >= 1 and max_replans >= 0"
             )
         if self.bounds is not None:
             x0, y0, x1, y1 = self.bounds
             if not (x1 > x0 and y1 > y0):
-                raise MarkerServoError(
+                raise ParameterError(
                     f"overhead-nav: bounds {self.bounds} must be x0, y0, x1, y1 with x0 < x1, "
                     "y0 < y1"
                 )
@@ -257,16 +264,14 @@ class OverheadNav(Behavior[OverheadNavParams]):
 
     ``camera`` is the overhead camera's calibration and ``T_world_cam`` its extrinsics (the
     floor is the world's z = 0); both may also be given later with ``set_camera``, and
-    without a camera the observation's ``camera`` is used. The runner reads
-    ``needs_image`` (put the frame into ``Observation.image``) and ``camera_mount``
-    ("fixed": the behaviour's camera is not on the robot).
+    without a camera the observation's ``camera`` is used. Its contract: a fixed camera
+    (not on the robot) and the frame itself in ``Observation.image``.
     """
 
     name = "overhead-nav"
     params_type = OverheadNavParams
     initial_state = PLAN
-    needs_image: ClassVar[bool] = True
-    camera_mount: ClassVar[str] = "fixed"
+    contract: ClassVar[Contract] = Contract(camera="fixed", needs_image=True)
 
     def __init__(
         self,
@@ -292,13 +297,22 @@ class OverheadNav(Behavior[OverheadNavParams]):
         """True when the floor frame is the world frame (extrinsics were given)."""
         return self._T_world_cam is not None
 
-    @property
-    def goal_distance_tolerance_m(self) -> float:
-        return self.params.reach_tolerance
+    def goal(self) -> Goal:
+        """Park on the target marker within seed 002's thresholds."""
+        p = self.params
+        return Goal("park", p.target_id, 0.0, p.reach_tolerance, SEED_PARK_TOLERANCE)
 
-    @property
-    def goal_heading_tolerance_rad(self) -> float:
-        return SEED_PARK_TOLERANCE
+    def target_seen(self, obs: Observation) -> bool:
+        """The robot's own marker was found in this frame (what the behaviour tracks)."""
+        return self._telemetry.get("robot_visible", NAN) > 0
+
+    def planned_path(self) -> NDArray[np.float64] | None:
+        """The first plan from the robot (floor = world x, y when extrinsics were given)."""
+        return self.first_path if self.has_extrinsics else None
+
+    def artifacts(self) -> dict[str, NDArray[np.uint8]]:
+        img = self.map_image()
+        return {} if img is None else {"map.png": img}
 
     def reset(self) -> None:
         super().reset()
@@ -429,7 +443,7 @@ class OverheadNav(Behavior[OverheadNavParams]):
         if obs.image is None:
             raise MarkerServoError(
                 "overhead-nav maps the overhead frame: put it into Observation.image "
-                "(the simulator runner does so for behaviours with needs_image)"
+                "(ServoLoop does so for behaviours whose contract has needs_image)"
             )
         mapper = self._mapper_for(obs)
         if self.state == PLAN:
@@ -473,7 +487,7 @@ class OverheadNav(Behavior[OverheadNavParams]):
         if robot is not None:
             self._seen(obs.t, robot)
         if not result.ok:
-            if result.reason.startswith(_WAIT_REASONS):
+            if result.failure in _WAIT_FAILURES:
                 return self._wait_or_fail(obs.t, result.reason)
             self.plan = result
             self._finish(False, FAILED, result.reason)

@@ -50,7 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from markerservo.behaviors.base import NAN, Behavior, select_target
+from markerservo.behaviors.base import NAN, Behavior, Goal, select_target
 from markerservo.control.pbvs import (
     SEED_001_OFFSET,
     PbvsParams,
@@ -60,15 +60,19 @@ from markerservo.control.pbvs import (
     holonomic_command,
     planar_error,
 )
-from markerservo.errors import MarkerServoError
+from markerservo.errors import ParameterError
 from markerservo.messages import Command, MarkerObservation, Observation, Odometry
 from markerservo.pose import se3, wrap_angle
+from markerservo.robots import ROBOTS
 
 ALIGN, APPROACH, GRASP, BACK_OFF = "ALIGN", "APPROACH", "GRASP", "BACK_OFF"
 SEARCH, FOLLOW, RELEASE, DONE, FAILED = "SEARCH", "FOLLOW", "RELEASE", "DONE", "FAILED"
 
 BOX_IDS = (55, 56, 57)
 THYMIO_ID = 74
+# Seed 001's robot (markerservo.robots): holonomic base, gripper and its tool frame.
+_EP = ROBOTS["robomaster_ep"]
+_EP_GRIPPER = _EP.gripper_spec()
 
 
 @dataclass(frozen=True)
@@ -77,8 +81,8 @@ class PickAndFollowParams:
     box_ids: tuple[int, ...] = BOX_IDS
     target_id: int | None = None  # alias of box_id for the common target-selection flag
     thymio_id: int = THYMIO_ID
-    holonomic: bool = True  # RoboMaster EP (vx, vy, ω); False: differential-drive PBVS
-    tool_offset: tuple[float, float, float] = (0.0, 0.07, 0.12)  # T_cam_tool translation (m)
+    holonomic: bool = _EP.holonomic  # RoboMaster EP (vx, vy, ω); False: differential PBVS
+    tool_offset: tuple[float, float, float] = _EP_GRIPPER.tool_in_camera  # T_cam_tool (m)
     align_offset: tuple[float, float, float] | None = None  # tool goal in the box frame (m)
     grasp_depth: float = 0.03  # jaw centre behind the marker face when grasping (m)
     follow_distance: float = 0.18  # tool in front of the Thymio marker (m), see the docstring
@@ -101,7 +105,7 @@ class PickAndFollowParams:
     release_speed_threshold: float = 0.02  # "slow": commanded speed (m/s)
     release_hysteresis: float = 1.5  # RELEASE holds while the error < this * release_distance
     release_delay: float = 3.0  # seed 001: "drops the object after three seconds"
-    release_open_time: float = 0.5  # s standing still while the jaws open (sim: 0.5 s)
+    release_open_time: float = _EP_GRIPPER.close_time  # s standing still while the jaws open
     align_timeout: float = 40.0
     approach_timeout: float = 10.0
     back_off_timeout: float = 10.0
@@ -125,11 +129,11 @@ class PickAndFollowParams:
             "release_speed_threshold",
         )
         if not (math.isfinite(self.release_hysteresis) and self.release_hysteresis >= 1):
-            raise MarkerServoError("pick-and-follow: release_hysteresis must be >= 1")
+            raise ParameterError("pick-and-follow: release_hysteresis must be >= 1")
         for name in positive:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
-                raise MarkerServoError(f"pick-and-follow: {name} must be > 0, got {v!r}")
+                raise ParameterError(f"pick-and-follow: {name} must be > 0, got {v!r}")
         for name in (
             "grasp_time",
             "lost_timeout",
@@ -139,7 +143,7 @@ class PickAndFollowParams:
             "max_stale_time",
         ):
             if not getattr(self, name) >= 0:
-                raise MarkerServoError(f"pick-and-follow: {name} must be >= 0 s")
+                raise ParameterError(f"pick-and-follow: {name} must be >= 0 s")
         for name in (
             "align_timeout",
             "approach_timeout",
@@ -149,15 +153,15 @@ class PickAndFollowParams:
             "release_timeout",
         ):
             if not getattr(self, name) > 0:
-                raise MarkerServoError(f"pick-and-follow: {name} must be > 0 s")
+                raise ParameterError(f"pick-and-follow: {name} must be > 0 s")
         if self.release_timeout <= self.release_delay + self.release_open_time:
-            raise MarkerServoError(
+            raise ParameterError(
                 "pick-and-follow: release_timeout must exceed release_delay + release_open_time"
             )
         if self.box == self.thymio_id or (self.box is None and self.thymio_id in self.box_ids):
-            raise MarkerServoError("pick-and-follow: the box marker and thymio_id must differ")
+            raise ParameterError("pick-and-follow: the box marker and thymio_id must differ")
         if len(self.tool_offset) != 3 or len(self.align_goal) != 3:
-            raise MarkerServoError(
+            raise ParameterError(
                 "pick-and-follow: tool_offset and align_offset are (x, y, z) in metres"
             )
 
@@ -199,6 +203,10 @@ class PickAndFollow(Behavior[PickAndFollowParams]):
     name = "pick-and-follow"
     params_type = PickAndFollowParams
     initial_state = ALIGN
+
+    def goal(self) -> Goal:
+        """Seed 001's hand-over: a box lifted, carried and put down beside the Thymio."""
+        return Goal("handover")
 
     def reset(self) -> None:
         super().reset()

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 from markerservo.behaviors.base import NAN, Behavior, select_target
-from markerservo.errors import MarkerServoError
+from markerservo.errors import ParameterError
 from markerservo.messages import Command, Observation
 
 SEARCH, STOPPED = "SEARCH", "STOPPED"
@@ -33,11 +33,11 @@ class SearchAndStopParams:
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.search_w) or self.search_w == 0:
-            raise MarkerServoError(
+            raise ParameterError(
                 "search-and-stop: search_w must be a non-zero finite rate (rad/s)"
             )
         if not (self.max_stale_time >= 0 and self.lost_timeout >= 0):
-            raise MarkerServoError(
+            raise ParameterError(
                 "search-and-stop: max_stale_time and lost_timeout must be >= 0 s"
             )
 

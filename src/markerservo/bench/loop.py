@@ -1,6 +1,7 @@
-"""A minimal closed loop for the benchmarks: sim -> perception -> (tracker) -> behaviour ->
-limits, with ground truth sampled every step. The runner (``markerservo.runner``) is the
-user-facing loop with recording; this one only measures, so it keeps per-step truth.
+"""The benchmarks' closed loop: the simulator driving the same ``ServoLoop`` the runner and
+the ROS servo use (built by ``runner.build_loop``), with ground truth sampled every step.
+The runner is the user-facing loop with recording; this one only measures, so it keeps
+per-step truth.
 """
 
 from __future__ import annotations
@@ -9,18 +10,14 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from markerservo.behaviors import Behavior
-from markerservo.control.limits import Limiter, limits_for
-from markerservo.markers import Detector
-from markerservo.messages import Command, Observation
-from markerservo.perception import Perception
-from markerservo.pose import MarkerSizes, inv, rot_z, se3
+from markerservo.messages import Command
+from markerservo.pose import inv, rot_z, se3
+from markerservo.runner import GOAL_STATES, build_loop
 from markerservo.sim.world import World
 from markerservo.tracking import MarkerTracker
 
-GOAL_STATES = frozenset({"STOPPED", "DONE"})
+__all__ = ["GOAL_STATES", "Trace", "closed_loop"]
 
 
 @dataclass
@@ -38,15 +35,6 @@ class Trace:
     collisions: int = 0
 
 
-def perception_for(world: World) -> Perception:
-    cam = world.cameras[world.primary_camera]
-    markers = world.scene.markers
-    sizes = MarkerSizes(markers[0].size if markers else 0.1, {m.id: m.size for m in markers})
-    dicts = sorted({m.dictionary for m in markers}) or ["DICT_5X5_250"]
-    assert cam.T_base_cam is not None
-    return Perception(cam.model, Detector(dicts), sizes, np.asarray(cam.T_base_cam))
-
-
 def closed_loop(
     world: World,
     behavior: Behavior[Any],
@@ -58,52 +46,49 @@ def closed_loop(
 ) -> Trace:
     """Run until ``duration``, the behaviour is done, or it held a goal state (STOPPED,
     DONE) for ``settle_s`` seconds."""
-    perception = perception_for(world)
-    name = world.primary_camera
-    limiter = Limiter(limits_for(world.robot(world.controlled).spec.type))
-    cmd = Command.stop()
+    loop, name = build_loop(world, behavior, tracker=tracker)
     tr = Trace()
     goal_since = math.nan
     while world.time < duration - 1e-9:
         if stop_on_done and behavior.done:
             break
-        if behavior.state in GOAL_STATES:
+        if behavior.state in behavior.contract.goal_states:
             goal_since = world.time if math.isnan(goal_since) else goal_since
             if settle_s is not None and world.time - goal_since >= settle_s:
                 break
         else:
             goal_since = math.nan
-        sim = world.step(cmd)
+        sim = world.step(loop.last_command)
         image = sim.images.get(name)
-        if image is not None:
-            obs = perception.perceive(image, sim.stamps.get(name, sim.time), sim.odometry)
-            o = obs.observation
-        else:
-            o = Observation(sim.time, (), sim.odometry, perception.camera,
-                            perception.T_base_cam, image_seen=False)  # fmt: skip
-        raw_seen = any(m.id == target_id for m in o.markers)
-        if tracker is not None:
-            o = tracker.update(o)
-        o = Observation(sim.time, o.markers, o.odometry, o.camera, o.T_base_cam, o.image_seen)
-        cmd = limiter.apply(behavior.step(o), world.dt)
-        truth = world.truth()
-        r = truth.robots[world.controlled]
-        T_wm = truth.marker_poses.get(target_id)
-        if T_wm is not None:
-            p = (inv(se3(rot_z(r.theta), [r.x, r.y, 0.0])) @ T_wm)[:3, 3]
-            tr.x_r.append(float(p[0]))
-            tr.y_r.append(float(p[1]))
-            tr.marker_xy.append((float(T_wm[0, 3]), float(T_wm[1, 3])))
-        else:
-            tr.x_r.append(math.nan)
-            tr.y_r.append(math.nan)
-            tr.marker_xy.append((math.nan, math.nan))
+        step = loop.step(
+            image, sim.time, sim.odometry, world.dt, stamp=sim.stamps.get(name, sim.time)
+        )
+        raw = step.percept.observation.markers if step.percept is not None else ()
+        _sample_truth(world, target_id, tr)
         tr.t.append(sim.time)
-        tr.detected.append(raw_seen if image is not None else (tr.detected or [False])[-1])
-        tr.given.append(any(m.id == target_id for m in o.markers) or (
-            not o.image_seen and bool(tr.given) and tr.given[-1]))  # fmt: skip
+        tr.detected.append(
+            any(m.id == target_id for m in raw) if image is not None
+            else (tr.detected or [False])[-1]
+        )  # fmt: skip
+        given = any(m.id == target_id for m in step.observation.markers)
+        tr.given.append(given or (image is None and bool(tr.given) and tr.given[-1]))
         tr.state.append(behavior.state)
-        tr.robot.append((r.x, r.y, r.theta))
     world.step(Command.stop())
     tr.collisions = int(sum(world.truth().collisions.values()))
     return tr
+
+
+def _sample_truth(world: World, target_id: int, tr: Trace) -> None:
+    truth = world.truth()
+    r = truth.robots[world.controlled]
+    tr.robot.append((r.x, r.y, r.theta))
+    T_wm = truth.marker_poses.get(target_id)
+    if T_wm is None:
+        tr.x_r.append(math.nan)
+        tr.y_r.append(math.nan)
+        tr.marker_xy.append((math.nan, math.nan))
+        return
+    p = (inv(se3(rot_z(r.theta), [r.x, r.y, 0.0])) @ T_wm)[:3, 3]
+    tr.x_r.append(float(p[0]))
+    tr.y_r.append(float(p[1]))
+    tr.marker_xy.append((float(T_wm[0, 3]), float(T_wm[1, 3])))

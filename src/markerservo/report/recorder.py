@@ -1,6 +1,6 @@
 """The run recorder: one object taps every stage and writes the run directory.
 
-Files (DESIGN.md, issue "The run directory"):
+Files (docs/design.md, issue "The run directory"):
 
 - ``video.mp4``      H.264 camera feed with the overlay (see :mod:`.overlay`)
 - ``errors.png``     distance and heading error over time (seed 000's required plot)

@@ -1,6 +1,6 @@
 """Lazy access to rclpy: a missing ROS 2 install becomes one clear MarkerServoError.
 
-The core library never imports rclpy (DESIGN.md: no ROS imports in the core); only
+The core library never imports rclpy (docs/design.md: no ROS imports in the core); only
 ``markerservo.ros.*`` does, and only through here or after ``require_ros()``.
 """
 

@@ -1,5 +1,5 @@
-"""The servo node's logic without ROS: image -> perception -> behaviour -> Limiter, plus the
-watchdog. Times are passed in (seconds on the node's ROS clock), so it is unit-tested
+"""The servo node's logic without ROS: ``ServoLoop`` (image -> perception -> behaviour ->
+Limiter, the same loop the simulator runs) plus the watchdog. Times are passed in (seconds on the node's ROS clock), so it is unit-tested
 without DDS; ``servo_node`` only converts messages and publishes what this returns.
 
 Safety (issue 6), all here so that it is tested without a robot:
@@ -31,17 +31,19 @@ from markerservo.behaviors import Behavior, make_behavior
 from markerservo.camera import CameraModel
 from markerservo.control.limits import Limiter, limits_for
 from markerservo.errors import MarkerServoError
+from markerservo.extrinsics import load_extrinsics
+from markerservo.loop import ServoLoop
 from markerservo.markers import DEFAULT_DICTIONARY, ColorOrder, Detector, check_backend
-from markerservo.messages import Command, Observation, Odometry
-from markerservo.perception import Perception
-from markerservo.pose import R_BASE_OPTICAL, MarkerSizes, rot_x, rot_y, rot_z, se3
+from markerservo.messages import Command, Odometry
+from markerservo.pose import MarkerSizes
+from markerservo.robots import ROBOTS, CameraMount
 from markerservo.tracking import MarkerTracker
 
 Mat = NDArray[np.float64]
 
-# The TurtleBot3 Burger's Raspberry Pi camera as mounted in the chase scene
-# (src/markerservo/sim/scenes/chase.yaml: x 0.04, z 0.10, no pitch).
-TURTLEBOT3_CAMERA_POSE = (0.04, 0.0, 0.10, 0.0, 0.0, 0.0)
+# The default robot's camera as markerservo.robots mounts it (the TurtleBot3 Burger's
+# Raspberry Pi camera, also in the simulator's scenes).
+TURTLEBOT3_CAMERA_POSE = ROBOTS["turtlebot3_burger"].camera_mount().pose
 
 WATCHDOG_NO_IMAGE = "no_image"
 WATCHDOG_TARGET_LOST = "target_lost"
@@ -56,11 +58,12 @@ class ServoConfig:
     """
 
     behavior: str = field(
-        default="chase", metadata={"help": "chase | search-and-stop | pick-and-follow"}
+        default="chase",
+        metadata={"help": "chase | search-and-stop | pick-and-follow | overhead-nav"},
     )
     robot_type: str = field(
         default="turtlebot3_burger",
-        metadata={"help": "velocity/acceleration limits: turtlebot3_burger | robomaster_ep"},
+        metadata={"help": f"velocity/acceleration limits: {' | '.join(ROBOTS)}"},
     )
     dictionaries: tuple[str, ...] = field(
         default=(DEFAULT_DICTIONARY,), metadata={"help": "marker dictionaries"}
@@ -80,6 +83,13 @@ class ServoConfig:
     )
     camera_file: str = field(
         default="", metadata={"help": "calibration file; overrides CameraInfo when set"}
+    )
+    extrinsics_file: str = field(
+        default="",
+        metadata={
+            "help": "a fixed camera's pose in the world (overhead-nav): YAML with T_world_cam, "
+            "as `markerservo sim render` writes it; empty: the floor is found from the markers"
+        },
     )
     use_rectified: bool = field(
         default=False, metadata={"help": "input is rectified: use CameraInfo P, no distortion"}
@@ -181,8 +191,7 @@ def camera_pose_to_T(pose: tuple[float, ...] | list[float]) -> Mat:
     x, y, z, roll, pitch, yaw = (float(v) for v in pose)
     if not all(math.isfinite(v) for v in (x, y, z, roll, pitch, yaw)):
         raise MarkerServoError(f"camera_pose must be finite, got {list(pose)}")
-    R = rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
-    return se3(R @ R_BASE_OPTICAL, [x, y, z])
+    return CameraMount(x, y, z, roll, pitch, yaw).T_base_cam()
 
 
 def default_lost_target_timeout(bhv: Behavior[Any]) -> float:
@@ -197,15 +206,6 @@ def default_lost_target_timeout(bhv: Behavior[Any]) -> float:
     if isinstance(w, int | float) and math.isfinite(w) and w != 0:
         return lost + 2 * 2 * math.pi / abs(float(w))
     return 30.0
-
-
-def _target_in_view(obs: Observation, telemetry: dict[str, float]) -> bool:
-    """The behaviour's target (telemetry target_id) is in this frame; any marker when the
-    behaviour names none."""
-    tid = telemetry.get("target_id", math.nan)
-    if math.isfinite(tid):
-        return any(m.id == int(tid) for m in obs.markers)
-    return bool(obs.markers)
 
 
 @dataclass(frozen=True)
@@ -233,14 +233,16 @@ class ServoCore:
         self.behavior: Behavior[Any] = make_behavior(config.behavior, **(behavior_params or {}))
         self.limiter = Limiter(limits_for(config.robot_type))
         self.detector = Detector(list(config.dictionaries), backend=check_backend(config.backend))
-        self.tracker = MarkerTracker() if config.tracker else None
+        fixed = self.behavior.contract.camera == "fixed"
+        self.tracker = MarkerTracker() if config.tracker and not fixed else None
         self.sizes = config.sizes()
         self.T_base_cam = config.T_base_cam()
-        self.fixed_camera = bool(config.camera_file)
+        self.T_world_cam = load_extrinsics(config.extrinsics_file) if config.extrinsics_file else None
+        self.fixed_camera = bool(config.camera_file)  # the calibration file wins over CameraInfo
         if config.camera_file:
             camera = CameraModel.load(config.camera_file)
         self._camera = camera
-        self._perception: Perception | None = None
+        self._loop: ServoLoop | None = None  # built with the first camera model
         self.lost_target_timeout = (
             config.lost_target_timeout
             if config.lost_target_timeout >= 0
@@ -276,14 +278,14 @@ class ServoCore:
             and np.array_equal(old.K, model.K)
             and np.array_equal(old.dist, model.dist)
         )
-        if changed:
-            self._perception = None
+        if changed and self._loop is not None:
+            self._loop.set_camera(model)
         return changed
 
     def update_odometry(self, odom: Odometry) -> None:
         self.odometry = odom
 
-    def _perception_for(self, image: NDArray[Any]) -> Perception:
+    def _loop_for(self, image: NDArray[Any]) -> ServoLoop:
         cam = self._camera
         if cam is None:
             raise MarkerServoError(
@@ -292,24 +294,22 @@ class ServoCore:
             )
         h, w = image.shape[:2]
         if cam.width is None or cam.height is None:
-            cam = cam.with_size(w, h)
+            cam = self._camera = cam.with_size(w, h)
         elif (cam.width, cam.height) != (w, h):
             src = self.config.camera_file or "CameraInfo"
             raise MarkerServoError(
                 f"image is {w}x{h} but the camera model ({src}) is {cam.width}x{cam.height}; "
                 "publish the matching CameraInfo or give a calibration for this resolution"
             )
-        p = self._perception
-        if p is None or p.camera is not cam:
-            p = Perception(
-                camera=cam,
-                detector=self.detector,
-                sizes=self.sizes,
-                T_base_cam=self.T_base_cam,
+        if self._loop is None:
+            self._loop = ServoLoop.for_behavior(
+                self.behavior, cam, self.detector, self.sizes, self.limiter,
+                T_base_cam=self.T_base_cam, T_world_cam=self.T_world_cam, tracker=self.tracker,
                 max_reprojection_error_px=self.config.max_reprojection_error_px,
-            )
-            self._perception = p
-        return p
+            )  # fmt: skip
+        elif self._loop.perception.camera is not cam:
+            self._loop.set_camera(cam)
+        return self._loop
 
     def _reject(self, kind: str, text: str, stamp: float) -> ServoStep:
         self.errors[kind] += 1
@@ -344,24 +344,21 @@ class ServoCore:
                 stamp,
             )
         try:
-            perception = self._perception_for(image)
-            percept = perception.perceive(image, stamp, self.odometry, color)
+            loop = self._loop_for(image)
         except MarkerServoError as exc:
             kind = "no_camera" if self._camera is None else "bad_image"
             return self._reject(kind, str(exc), stamp)
         dt = 0.0 if math.isnan(self.last_stamp) else stamp - self.last_stamp
+        try:
+            step = loop.step(image, stamp, self.odometry, dt, color=color)
+        except MarkerServoError as exc:
+            return self._reject("bad_image", str(exc), stamp)
         self.last_stamp = stamp
         self.last_image_rx = now
         self.frames += 1
         if math.isnan(self.last_target_seen):
             self.last_target_seen = now  # the search starts with the first image
-        obs = (
-            percept.observation
-            if self.tracker is None
-            else self.tracker.update(percept.observation)
-        )
-        raw = self.behavior.step(obs)
-        if _target_in_view(obs, self.behavior.telemetry()):
+        if step.target_seen:
             self.last_target_seen = now
         if now - self.last_target_seen > self.lost_target_timeout:
             return self.stop(
@@ -369,13 +366,12 @@ class ServoCore:
                 f"no target for {now - self.last_target_seen:.1f} s "
                 f"(lost_target_timeout {self.lost_target_timeout:.1f} s)",
                 stamp,
-                gripper=raw.gripper,
+                gripper=step.raw.gripper,
             )
         if self.watchdog is not None:
             self.watchdog = None  # images (and the target) are back: the behaviour drives
-        cmd = self.limiter.apply(raw, dt)
-        self.last_command = cmd
-        return ServoStep(cmd, stamp, reason=self.behavior.state)
+        self.last_command = step.command
+        return ServoStep(step.command, stamp, reason=self.behavior.state)
 
     def stop(self, why: str, text: str, stamp: float, gripper: Any = None) -> ServoStep:
         self.limiter.reset()
