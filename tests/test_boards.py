@@ -8,7 +8,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from test_sheets import PT_PER_MM, filled_paths, pdf_pages, rasterize
 
 from markerservo.boards import (
     BoardSpec,
@@ -21,6 +20,7 @@ from markerservo.boards import (
 from markerservo.calibration import find_corners
 from markerservo.cli import main as cli_main
 from markerservo.errors import MarkerServoError
+from tests.test_sheets import PT_PER_MM, filled_paths, pdf_pages, rasterize
 
 
 def main(argv: list[str]) -> int:

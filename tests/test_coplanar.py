@@ -7,11 +7,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from synthetic import Placed, pose_facing, render, test_camera
 
 from markerservo.coplanar import CoplanarConfig, resolve
 from markerservo.markers import Detector
 from markerservo.pose import MarkerPose, estimate_poses
+from tests.synthetic import Placed, pose_facing, render, test_camera
 
 CAM = test_camera()
 DET = Detector("DICT_5X5_250")

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from synthetic import Placed, pose_facing, render, test_camera, true_corners
 
 from markerservo.markers import Detector
 from markerservo.roi import SmallMarkerPass, second_look
+from tests.synthetic import Placed, pose_facing, render, test_camera, true_corners
 
 CAM = test_camera()
 

@@ -8,9 +8,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from synthetic import Placed, pose_facing, render, test_camera
 
 from markerservo.cli import main as cli_main
+from tests.synthetic import Placed, pose_facing, render, test_camera
 
 T3 = pose_facing(0.05, 0.02, 0.6, roll=0.3, pitch=0.2)
 T5 = pose_facing(-0.1, 0.0, 0.9, yaw=0.4)

@@ -12,7 +12,7 @@ from types import ModuleType
 
 import pytest
 
-DOC = Path(__file__).resolve().parents[1] / "docs" / "behaviors.md"
+DOC = Path(__file__).resolve().parents[2] / "docs" / "behaviors.md"
 
 
 def _import(code: str, folder: Path, monkeypatch: pytest.MonkeyPatch) -> ModuleType:

@@ -135,7 +135,7 @@ def test_user_errors_are_one_line(
 
 @pytest.mark.parametrize("launcher", ["python -m", "console script"])
 def test_real_subprocess(ros_file: Path, tmp_path: Path, launcher: str) -> None:
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     if launcher == "python -m":
         prefix = [sys.executable, "-m", "markerservo"]
     else:

@@ -7,10 +7,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from test_sheets import PT_PER_MM, filled_paths, pdf_pages
 
 from markerservo.cli import main as cli_main
 from markerservo.markers import Detector
+from tests.test_sheets import PT_PER_MM, filled_paths, pdf_pages
 
 
 def main(argv: list[str]) -> int:

@@ -16,7 +16,7 @@ from markerservo.bench import SUITES, get_suites
 from markerservo.cli import main as cli_main
 from markerservo.errors import MarkerServoError
 
-REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real" / "apriltag"
+REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "apriltag"
 
 
 def main(argv: list[str]) -> int:

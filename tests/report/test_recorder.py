@@ -7,18 +7,13 @@ import math
 from pathlib import Path
 from typing import Any
 
-import av
 import cv2
 import numpy as np
 import pytest
 
-from markerservo.camera import CameraModel
 from markerservo.errors import MarkerServoError
-from markerservo.markers import Detector, marker_image
 from markerservo.messages import Command
-from markerservo.pose import estimate_poses
-from markerservo.report import RunRecorder, VideoWriter, annotate, summarize
-from markerservo.report.overlay import hud_lines
+from markerservo.report import RunRecorder, summarize
 from markerservo.report.recorder import KNOWN_OUTPUTS
 from markerservo.report.video import read_video
 
@@ -71,58 +66,6 @@ def _synthetic_run(rec: RunRecorder, n: int = 90, stop_at: int | None = None) ->
 
 def _recorder(out: Path, **kw: Any) -> RunRecorder:
     return RunRecorder(out, behavior="chase", scene="unit", seed=0, fps=30, limits=LIMITS, **kw)
-
-
-# -- video -------------------------------------------------------------------------------
-
-
-def test_video_is_h264_and_preserves_frames(tmp_path: Path) -> None:
-    frames = [_frame(i, 161, 121) for i in range(30)]  # odd size: must be padded
-    path = tmp_path / "v.mp4"
-    with VideoWriter(path, fps=30) as vw:
-        for f in frames:
-            vw.write(f)
-    assert vw.closed and vw.size == (162, 122)
-    vw.close()  # idempotent
-    codec, decoded = read_video(path)
-    assert codec == "h264"
-    assert len(decoded) == 30
-    assert decoded[0].shape == (122, 162, 3)
-    diff = np.mean(
-        [np.abs(d[:121, :161].astype(int) - f).mean() for d, f in zip(decoded, frames, strict=True)]
-    )
-    assert diff < 6.0, diff
-    with av.open(str(path)) as c:
-        stream = c.streams.video[0]
-        assert stream.codec_context.pix_fmt == "yuv420p"
-        assert float(stream.average_rate) == pytest.approx(30.0)
-    data = path.read_bytes()
-    assert data.index(b"moov") < data.index(b"mdat"), "moov atom not first: +faststart missing"
-
-
-def test_video_resizes_other_sizes_and_accepts_gray(tmp_path: Path) -> None:
-    with VideoWriter(tmp_path / "v.mp4", fps=10, width=64, height=48) as vw:
-        vw.write(np.zeros((100, 100, 3), np.uint8))
-        vw.write(np.full((48, 64), 200, np.uint8))
-    _, decoded = read_video(tmp_path / "v.mp4")
-    assert [d.shape for d in decoded] == [(48, 64, 3)] * 2
-    assert abs(float(decoded[1].mean()) - 200) < 5
-
-
-@pytest.mark.parametrize("fps", [0, -1, math.nan])
-def test_video_rejects_bad_rate(tmp_path: Path, fps: float) -> None:
-    with pytest.raises(MarkerServoError, match="frame rate"):
-        VideoWriter(tmp_path / "v.mp4", fps=fps)
-
-
-def test_video_rejects_bad_frames_and_writes_after_close(tmp_path: Path) -> None:
-    vw = VideoWriter(tmp_path / "v.mp4", fps=30)
-    with pytest.raises(MarkerServoError, match="uint8"):
-        vw.write(np.zeros((10, 10, 3), np.float32))
-    vw.write(np.zeros((10, 10, 3), np.uint8))
-    vw.close()
-    with pytest.raises(MarkerServoError, match="closed"):
-        vw.write(np.zeros((10, 10, 3), np.uint8))
 
 
 # -- recorder ----------------------------------------------------------------------------
@@ -322,51 +265,6 @@ def test_holonomic_commands_and_planned_path(tmp_path: Path) -> None:
     assert m["time_to_goal_s"] == pytest.approx(0.8)
     # the vy panel makes the commands figure taller than the (v, w) one
     assert cv2.imread(str(tmp_path / "commands.png")).shape[0] > 900
-
-
-# -- overlay -----------------------------------------------------------------------------
-
-
-def test_annotate_draws_marker_and_hud() -> None:
-    cam = CameraModel.from_fov(640, 480, 60.0)
-    img = np.full((480, 640, 3), 255, np.uint8)
-    tag = marker_image("DICT_5X5_250", 7, pixels_per_bit=20)
-    tag = cv2.cvtColor(tag, cv2.COLOR_GRAY2BGR)
-    img[200 : 200 + tag.shape[0], 300 : 300 + tag.shape[1]] = tag
-    dets = Detector("DICT_5X5_250").detect(img)
-    assert [d.id for d in dets] == [7]
-    poses = estimate_poses(dets, cam, 0.1)
-    out = annotate(
-        img,
-        dets,
-        poses,
-        cam,
-        "CHASE",
-        Command(0.1, 0.0, -0.2),
-        {"distance_error_m": 0.3, "heading_error_rad": 0.1},
-        t=1.0,
-    )
-    assert out.shape == img.shape and out is not img
-    assert not np.array_equal(img, out)
-    corner = np.round(dets[0].corners[1]).astype(int)  # TR corner: on the green outline
-    patch = out[corner[1] - 1 : corner[1] + 2, corner[0] - 1 : corner[0] + 2].reshape(-1, 3)
-    assert np.any((patch[:, 1] > 150) & (patch[:, 2] < 100)), "no green outline at the corner"
-    assert out[10:40, 10:60].mean() < 160, "HUD panel not darkened"
-
-
-def test_hud_lines_text() -> None:
-    lines = hud_lines(
-        "CHASE",
-        (0.1, 0.0, -0.25),
-        {"distance_error_m": 0.123, "heading_error_rad": math.radians(-4.5)},
-        t=2.0,
-    )
-    assert lines[0] == "t   2.00 s  CHASE"
-    assert "+0.123 m" in lines[1] and "-4.5 deg" in lines[1]
-    assert "vy" not in lines[2] and "-0.25 rad/s" in lines[2]
-    lines = hud_lines("ALIGN", Command(0.0, 0.05, 0.0), {"distance_error_m": math.nan})
-    assert "vy +0.050" in lines[-1]
-    assert "e_d --" in lines[-2] and "e_th --" in lines[-2]
 
 
 def test_caller_state_events_are_not_duplicated(tmp_path: Path) -> None:

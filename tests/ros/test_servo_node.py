@@ -10,8 +10,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from ros_helpers import ROOT, NodeProcess, TestNode, requires_ros, ros_domain, ros_env
-from synthetic import Placed, pose_facing, render, test_camera
+
+from tests.ros_helpers import ROOT, NodeProcess, TestNode, requires_ros, ros_domain, ros_env
+from tests.synthetic import Placed, pose_facing, render, test_camera
 
 pytestmark = [pytest.mark.ros, requires_ros]
 

@@ -1,8 +1,9 @@
-"""Issue 4 must-show: the chase behaviour in closed loop on rendered images.
+"""The chase behaviour in closed loop on rendered images: sim 'chase' scene -> perception ->
+chase -> Limiter.
 
-50 seeded starts with the marker 0.5-3 m away at any bearing (behind the robot included)
-all end STOPPED within seed 000's thresholds, judged against ground truth; and a marker
-moving sideways at 0.1 m/s stays in view in >= 95 % of frames after first sight.
+Issue 4 must-show: 50 seeded starts with the marker 0.5-3 m away at any bearing (behind the
+robot included) all end STOPPED within seed 000's thresholds, judged against ground truth;
+and a marker moving sideways at 0.1 m/s stays in view in >= 95 % of frames after first sight.
 """
 
 from __future__ import annotations
@@ -12,8 +13,48 @@ import math
 import numpy as np
 import pytest
 
-from markerservo.runner import RunConfig, run
+from markerservo.behaviors import make_behavior
+from markerservo.behaviors.chase import STOPPED, TRACK
+from markerservo.runner import RunConfig, build_loop, run
 from markerservo.sim.world import World
+
+sim = pytest.importorskip("markerservo.sim")
+
+
+def _step(world, loop, name):  # type: ignore[no-untyped-def]
+    """One simulator step driving the servo loop (what the runner does, without recording)."""
+    so = world.step(loop.last_command)
+    return so, loop.step(so.images.get(name), so.time, so.odometry, world.dt,
+                         stamp=so.stamps.get(name, so.time))  # fmt: skip
+
+
+def test_chase_scene_stops_20cm_in_front_of_the_marker() -> None:
+    world = sim.World.from_scene("chase", seed=0)
+    behavior = make_behavior("chase")
+    loop, name = build_loop(world, behavior)
+    assert name == "front"
+    t_stop = None
+    for _ in range(int(25 / world.dt)):
+        so, step = _step(world, loop, name)
+        cmd = step.command
+        if behavior.state == STOPPED:
+            t_stop = so.time
+            break
+    assert t_stop is not None, [e.to_dict() for e in behavior.transitions]
+    assert TRACK in [e.to_state for e in behavior.transitions]
+    truth = world.truth()
+    r = truth.robots[world.controlled]
+    T_wm = truth.marker_poses[0]
+    # the camera (4 cm ahead of the base) ends ~0.2 m from the marker, facing it
+    cx, cy = r.x + 0.04 * math.cos(r.theta), r.y + 0.04 * math.sin(r.theta)
+    d = math.hypot(T_wm[0, 3] - cx, T_wm[1, 3] - cy)
+    bearing = math.atan2(T_wm[1, 3] - cy, T_wm[0, 3] - cx) - r.theta
+    print(
+        f"chase sim: stopped at t = {t_stop:.2f} s, distance {d:.3f} m, bearing {math.degrees(bearing):.1f} deg"
+    )
+    assert d == pytest.approx(0.2, abs=0.06)
+    assert abs(math.remainder(bearing, 2 * math.pi)) < math.radians(12)
+    assert np.isfinite(cmd.v)
 
 
 def random_start(seed: int) -> dict[str, object]:

@@ -11,9 +11,9 @@ from typing import Any
 
 import numpy as np
 import pytest
-from ros_helpers import NodeProcess, TestNode, requires_ros, ros_domain
 
 from markerservo.cli import main
+from tests.ros_helpers import NodeProcess, TestNode, requires_ros, ros_domain
 
 pytestmark = [pytest.mark.ros, requires_ros]
 

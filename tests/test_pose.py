@@ -1,4 +1,5 @@
-"""Pose from corners (IPPE square) and the optical -> robot frame, on rendered markers."""
+"""Pose from corners (IPPE square) and the optical -> robot frame, on rendered markers;
+marker sizes and the default camera mount."""
 
 from __future__ import annotations
 
@@ -6,11 +7,12 @@ import math
 
 import numpy as np
 import pytest
-from synthetic import Placed, pose_facing, render, render_one, test_camera
 
+from markerservo.errors import MarkerServoError
 from markerservo.markers import Detector
 from markerservo.perception import Perception
 from markerservo.pose import (
+    DEFAULT_T_BASE_CAM,
     MarkerSizes,
     angle_between,
     estimate_pose,
@@ -21,6 +23,7 @@ from markerservo.pose import (
     rot_z,
     se3,
 )
+from tests.synthetic import Placed, pose_facing, render, render_one, test_camera
 
 CAM = test_camera()
 
@@ -109,3 +112,33 @@ def test_a_raised_pitched_camera_puts_the_marker_where_it_is_on_the_robot() -> N
     assert m.T_base_marker[:3, 3] == pytest.approx(T_base_marker[:3, 3], abs=0.01)
     assert math.degrees(angle_between(m.T_base_marker[:3, :3], T_base_marker[:3, :3])) < 2.0
     assert m.bearing == pytest.approx(math.atan2(0.2, 1.0), abs=0.01)
+
+
+# --- frame and size contracts ----------------------------------------------------------
+
+
+def test_default_camera_mount_reduces_to_seed_000_mapping() -> None:
+    # Seed 000 eqs. (2)-(3): x_R = t_z, y_R = -t_x for a forward camera at the base origin.
+    T_cam_marker = se3(None, [0.3, -0.1, 1.5])
+    T_base_marker = DEFAULT_T_BASE_CAM @ T_cam_marker
+    assert T_base_marker[0, 3] == pytest.approx(1.5)
+    assert T_base_marker[1, 3] == pytest.approx(-0.3)
+    assert math.atan2(T_base_marker[1, 3], T_base_marker[0, 3]) == pytest.approx(
+        math.atan2(-0.3, 1.5)
+    )
+
+
+def test_marker_sizes_by_id_and_range() -> None:
+    s = MarkerSizes.parse("0.1,74=0.15,55-57=0.04")
+    assert (s.size_for(1), s.size_for(74), s.size_for(56)) == (0.1, 0.15, 0.04)
+    with pytest.raises(MarkerServoError):
+        MarkerSizes.parse("0.1,x=3")
+    with pytest.raises(MarkerServoError):
+        MarkerSizes(-1.0)
+
+
+def test_marker_size_default_with_overrides() -> None:
+    s = MarkerSizes.with_overrides(0.1, "74=0.15,55-57=0.04")
+    assert (s.size_for(1), s.size_for(74), s.size_for(55)) == (0.1, 0.15, 0.04)
+    assert MarkerSizes.with_overrides(0.1, "0.2,74=0.15").size_for(3) == 0.2  # a bare number wins
+    assert MarkerSizes.with_overrides(0.08).size_for(9) == 0.08

@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from synthetic import Placed, pose_facing, render, test_camera
 
 from markerservo.errors import MarkerServoError
 from markerservo.pose import angle_between
@@ -17,6 +16,7 @@ from markerservo.ros import params
 from markerservo.ros.detector_core import R_MARKER_DOCK, DetectorConfig, DetectorCore
 from markerservo.ros.diagnostics import FrameStats
 from markerservo.ros.throttle import Throttle
+from tests.synthetic import Placed, pose_facing, render, test_camera
 
 ARUCO = Placed("DICT_5X5_250", 7, 0.10, pose_facing(0.10, -0.05, 0.8, yaw=0.3))
 APRIL = Placed("DICT_APRILTAG_36h11", 3, 0.05, pose_facing(-0.15, 0.06, 0.6, pitch=-0.2))

@@ -1,7 +1,7 @@
 """Pose accuracy on images rendered from known poses (0.10 m marker, 640x480, f = 500 px).
 
 Run as a script to print the table quoted in the issue note:
-    .venv/bin/python tests/test_detect_pose_accuracy.py
+    .venv/bin/python tests/test_pose_accuracy.py
 """
 
 from __future__ import annotations
@@ -13,11 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # for `python tests/...`
-from synthetic import pose_facing, render_one, test_camera
-
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # repo root, for `python tests/...`
 from markerservo.markers import Detector
 from markerservo.pose import angle_between, estimate_pose
+from tests.synthetic import pose_facing, render_one, test_camera
 
 SIZE = 0.10
 NOISE_SIGMA = 3.0  # gray levels (of 255), Gaussian, per pixel

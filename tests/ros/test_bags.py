@@ -15,7 +15,8 @@ from typing import Any
 import cv2
 import numpy as np
 import pytest
-from synthetic import Placed, pose_facing, render
+
+from tests.synthetic import Placed, pose_facing, render
 
 pytest.importorskip("rosbags", reason="rosbags is in the ros extra")
 

@@ -1,4 +1,4 @@
-"""Detector behaviour on rendered images with known corners, and on bad input."""
+"""Detector behaviour on rendered images with known corners, on bad input; dictionary names."""
 
 from __future__ import annotations
 
@@ -7,12 +7,12 @@ import math
 import cv2
 import numpy as np
 import pytest
-from synthetic import Placed, pose_facing, render, render_one, test_camera, true_corners
 
 from markerservo.corners import refine_corners_gradient
 from markerservo.errors import MarkerServoError
-from markerservo.markers import Detection, Detector
+from markerservo.markers import DICTIONARY_NAMES, Detection, Detector, canonical_dictionary_name
 from markerservo.pose import estimate_pose
+from tests.synthetic import Placed, pose_facing, render, render_one, test_camera, true_corners
 
 T_NEAR = pose_facing(0.03, -0.02, 0.5, roll=0.2, pitch=0.3, yaw=-0.2)
 
@@ -204,3 +204,22 @@ def test_edge_refinement_falls_back_when_there_is_no_edge() -> None:
     img, _ = render_one("DICT_5X5_250", 7, 0.10, pose_facing(0.27, 0.0, 0.5))
     for d in Detector(refine_edges=True).detect(img, "gray"):
         assert np.all(np.isfinite(d.corners))
+
+
+# --- dictionary names ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["DICT_5X5_250", "5X5_250", "5x5_250", "dict_5x5_250"])
+def test_dictionary_spellings(name: str) -> None:
+    assert canonical_dictionary_name(name) == "DICT_5X5_250"
+
+
+def test_apriltag_spellings() -> None:
+    for n in ("apriltag_36h11", "DICT_APRILTAG_36h11", "DICT_APRILTAG_36H11", "tag36h11"):
+        assert canonical_dictionary_name(n) == "DICT_APRILTAG_36h11"
+
+
+def test_unknown_dictionary_lists_valid_names() -> None:
+    with pytest.raises(MarkerServoError, match="DICT_ARUCO_ORIGINAL"):
+        canonical_dictionary_name("5X5_9999")
+    assert "DICT_ARUCO_ORIGINAL" in DICTIONARY_NAMES

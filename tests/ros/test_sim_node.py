@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 import pytest
-from ros_helpers import NodeProcess, TestNode, requires_ros, ros_domain
 
 from markerservo.runner import DISTANCE_TOLERANCE_M, HEADING_TOLERANCE_RAD
+from tests.ros_helpers import NodeProcess, TestNode, requires_ros, ros_domain
 
 pytestmark = [pytest.mark.ros, requires_ros]
 

@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-from synthetic import Placed, pose_facing, render, test_camera
 
 from markerservo.errors import MarkerServoError
 from markerservo.messages import Command
@@ -22,6 +21,7 @@ from markerservo.ros.servo_core import (
 )
 from markerservo.runner import DISTANCE_TOLERANCE_M, HEADING_TOLERANCE_RAD
 from markerservo.sim.world import World
+from tests.synthetic import Placed, pose_facing, render, test_camera
 
 CAM = test_camera()
 # A marker 1 m ahead, 0.3 m to the left (optical -x): the chase law drives forward and turns.
@@ -248,7 +248,7 @@ def test_the_servo_yaml_in_docs_is_valid() -> None:
     from markerservo.behaviors import make_behavior
     from markerservo.ros.params import from_mapping
 
-    text = (Path(__file__).resolve().parents[1] / "docs" / "ros.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "docs" / "ros.md").read_text()
     blocks = re.findall(r"```yaml\n(/\*\*/markerservo_servo:.*?)```", text, re.S)
     assert blocks, "no servo params example in docs/ros.md"
     params = dict(yaml.safe_load(blocks[0])["/**/markerservo_servo"]["ros__parameters"])

@@ -7,11 +7,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from test_calibration import PLUMB_BOB, calibrated, rendered_views
 
 from markerservo.camera import CameraModel
 from markerservo.cli import main as cli_main
 from markerservo.report.video import VideoWriter
+from tests.test_calibration import PLUMB_BOB, calibrated, rendered_views
 
 
 def main(argv: list[str]) -> int:

@@ -16,10 +16,10 @@ from typing import Any
 import cv2
 import numpy as np
 import pytest
-from ros_helpers import NodeProcess, TestNode, requires_ros, ros_domain, ros_env
-from synthetic import Placed, pose_facing, render, test_camera
 
 from markerservo.pose import angle_between
+from tests.ros_helpers import NodeProcess, TestNode, requires_ros, ros_domain, ros_env
+from tests.synthetic import Placed, pose_facing, render, test_camera
 
 pytestmark = [pytest.mark.ros, requires_ros]
 

@@ -1,0 +1,1 @@
+"""markerservo's tests, laid out like src/markerservo (see README.md)."""
