@@ -222,7 +222,7 @@ def default_parameters() -> cv2.aruco.DetectorParameters:
         # The sub-pixel window is capped at this fraction of a module. OpenCV's 0.3 leaves
         # a 3x3 window on a far marker and the corners drift ~0.7 px inward (blur rounds
         # the corner); 0.5 halves that on rendered markers at 2 m (see
-        # tests/test_detect_pose_accuracy.py) and finds the same tags in the real photos.
+        # tests/test_pose_accuracy.py) and finds the same tags in the real photos.
         p.relativeCornerRefinmentWinSize = 0.5
     # Bits are read from the marker warped to this many pixels per cell. OpenCV's 4 aliases
     # small, blurred tags: with 6 the real AprilTag photos give 48/48 known tags (47 with 4);

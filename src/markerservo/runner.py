@@ -32,7 +32,7 @@ from markerservo.messages import Command, Odometry
 from markerservo.pose import MarkerSizes
 from markerservo.report.overlay import annotate
 from markerservo.report.recorder import RunRecorder
-from markerservo.sim.evaluation import RunEvaluation
+from markerservo.sim.evaluation import RunEvaluation, settle
 from markerservo.sim.world import World
 from markerservo.tracking import MarkerTracker
 
@@ -307,16 +307,17 @@ def _drive(
 
 
 def _verdict(
-    bhv: Behavior[Any], world: World, config: RunConfig, interrupted: bool
+    bhv: Behavior[Any], t: float, config: RunConfig, interrupted: bool
 ) -> tuple[bool, str]:
+    """What the behaviour believes: (its own success, why)."""
     at_goal = bhv.state in bhv.contract.goal_states
     success = (bool(bhv.success) or (not bhv.done and at_goal)) and not interrupted
     if interrupted:
-        return success, f"interrupted by user at {world.time:.1f} s in state {bhv.state}"
+        return success, f"interrupted by user at {t:.1f} s in state {bhv.state}"
     if bhv.reason:
         return success, bhv.reason
     if at_goal:
-        return success, f"holding {bhv.state} at {world.time:.1f} s"
+        return success, f"holding {bhv.state} at {t:.1f} s"
     return success, f"time limit of {config.duration:g} s reached in state {bhv.state}"
 
 
@@ -351,7 +352,7 @@ def run(
     rec = _recorder(config, world, bhv, loop.limiter.limits) if config.out_dir is not None else None
     if rec is not None:
         loop.observers.append(_Recording(rec, world, frames, config.video))
-    evaluation = RunEvaluation(world)
+    evaluation = RunEvaluation(world, camera)
     loop.observers.append(evaluation)
     wall0 = time.monotonic()
     try:
@@ -361,13 +362,24 @@ def run(
         # behaviour's last gripper request (a behaviour that ends by opening its gripper).
         world.step(Command.stop(loop.last_command.gripper))
         loop.close()
+    t_end = world.time
+    settle(world)  # judged where the robot comes to rest
     extra = evaluation.metrics(bhv)
-    extra["real_time_factor"] = world.time / max(time.monotonic() - wall0, 1e-9)
+    extra["real_time_factor"] = t_end / max(time.monotonic() - wall0, 1e-9)
     extra.update(bhv.run_metrics())
-    success, reason = _verdict(bhv, world, config, interrupted)
+    believed, reason = _verdict(bhv, t_end, config, interrupted)
+    judged = evaluation.verdict(bhv, interrupted)
+    # success is what truly happened; the behaviour's own belief is kept beside it
+    success = believed if judged.success is None else judged.success
+    extra.update(behaviour_success=believed, judge=judged.why)
+    if judged.success is not None and judged.success != believed and not interrupted:
+        reason = f"{judged.why} (the behaviour reported {'success' if believed else 'failure'}: {reason})"
+        if rec is not None:
+            rec.event(t_end, "judge", success=judged.success, behaviour_success=believed,
+                      why=judged.why)  # fmt: skip
     if rec is None:
         metrics = {"behavior": bhv.name, "success": success, "reason": reason,
-                   "sim_time_s": world.time, **extra}  # fmt: skip
+                   "sim_time_s": t_end, **extra}  # fmt: skip
         return RunResult(metrics, None, interrupted)
     for name, img in bhv.artifacts().items():
         rec.add_image(name, img)

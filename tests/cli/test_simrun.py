@@ -34,6 +34,8 @@ def test_sigint_mid_run_leaves_a_complete_run_directory(tmp_path: Path) -> None:
             str(out),
             "--duration",
             "60",
+            # hold the goal until the time runs out: the run is still going when SIGINT comes
+            "--full-duration",
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,

@@ -26,7 +26,7 @@ P = TypeVar("P")
 NAN = math.nan
 
 CameraMount = Literal["onboard", "fixed"]
-GoalKind = Literal["stand_off", "park", "handover", "none"]
+GoalKind = Literal["stand_off", "park", "handover", "stop_in_view", "none"]
 # seed 000's stop band, the default tolerance a goal is judged and plotted against
 SEED_DISTANCE_TOLERANCE_M = 0.05
 SEED_HEADING_TOLERANCE_RAD = math.radians(10.0)
@@ -53,8 +53,10 @@ class Contract:
 class Goal:
     """What the behaviour is trying to achieve, in world terms, for a judge that knows the
     truth (the simulator): stand off ``distance`` in front of marker ``marker_id`` (chase),
-    park on marker ``marker_id`` (overhead-nav), hand a box over (pick-and-follow), or
-    nothing to judge. The tolerances are the goal's band (also drawn on errors.png)."""
+    park on marker ``marker_id`` (overhead-nav), hand a box over (pick-and-follow), stand
+    still while a marker (``marker_id``, None: any) is in view and turn while none is
+    (search-and-stop), or nothing to judge. The tolerances are the goal's band (also drawn
+    on errors.png)."""
 
     kind: GoalKind = "none"
     marker_id: int | None = None
@@ -129,6 +131,21 @@ def _coerce(name: str, value: Any, default: Any, hint: Any) -> Any:
     except (TypeError, ValueError) as exc:
         raise ParameterError(f"parameter {name}: cannot use {value!r}") from exc
     return value
+
+
+MAX_STALE_TIME_S = 1.0  # repeating a command longer than this without a frame is driving blind
+
+
+def check_common(owner: str, max_stale_time: float, *ids: int | None) -> None:
+    """Checks every behaviour's parameters share: the stale-frame time and marker ids."""
+    if not (math.isfinite(max_stale_time) and 0 <= max_stale_time <= MAX_STALE_TIME_S):
+        raise ParameterError(
+            f"{owner}: max_stale_time must be between 0 and {MAX_STALE_TIME_S:g} s (how long "
+            f"the last command is repeated without a new frame), got {max_stale_time!r}"
+        )
+    for i in ids:
+        if i is not None and not (isinstance(i, int) and i >= 0):
+            raise ParameterError(f"{owner}: marker ids must be integers >= 0, got {i!r}")
 
 
 def build_params(cls: type[P], params: P | None, overrides: dict[str, Any], owner: str) -> P:

@@ -13,7 +13,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from markerservo.behaviors.base import NAN, Behavior, Goal, select_target
+from markerservo.behaviors.base import (
+    NAN,
+    SEED_DISTANCE_TOLERANCE_M,
+    Behavior,
+    Goal,
+    check_common,
+    select_target,
+)
+from markerservo.behaviors.base import SEED_HEADING_TOLERANCE_RAD as SEED_ANGLE
 from markerservo.control.chase import ChaseParams, chase_command
 from markerservo.errors import ParameterError
 from markerservo.messages import Command, MarkerObservation, Observation
@@ -58,8 +66,29 @@ class ChaseBehaviorParams:
             raise ParameterError("chase: search_w must be a non-zero finite rate (rad/s)")
         if not (self.lost_timeout >= 0 and self.max_stale_time >= 0):
             raise ParameterError("chase: lost_timeout and max_stale_time must be >= 0 s")
+        # seed 000's band is 5 cm / 10 deg: a wider stop band, or a margin that widens it,
+        # would stop outside the goal the run is judged by
+        if self.stop_distance > SEED_DISTANCE_TOLERANCE_M or self.stop_angle > SEED_ANGLE:
+            raise ParameterError(
+                "chase: stop_distance and stop_angle must be within seed 000's band "
+                f"(<= {SEED_DISTANCE_TOLERANCE_M} m, <= {math.degrees(SEED_ANGLE):g} deg)"
+            )
         if self.resume_distance < self.stop_distance or self.resume_angle < self.stop_angle:
             raise ParameterError("chase: resume thresholds must be >= the stop thresholds")
+        check_common("chase", self.max_stale_time, self.target_id)
+        for name in ("k_lin", "k_ang", "v_max", "w_max", "stop_distance", "stop_angle"):
+            if not getattr(self, name) > 0:
+                raise ParameterError(f"chase: {name} must be > 0, got {getattr(self, name)!r}")
+        if not (0 <= self.stop_margin < self.stop_distance):
+            raise ParameterError(
+                f"chase: stop_margin must be >= 0 and < stop_distance ({self.stop_distance} m), "
+                f"got {self.stop_margin!r}: a negative margin widens the stop band"
+            )
+        if not (0 <= self.stop_angle_margin < self.stop_angle):
+            raise ParameterError(
+                "chase: stop_angle_margin must be >= 0 and < stop_angle (rad), "
+                f"got {self.stop_angle_margin!r}"
+            )
 
     @property
     def chase(self) -> ChaseParams:

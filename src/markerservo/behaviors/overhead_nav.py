@@ -31,7 +31,7 @@ Differences from the seed, on purpose:
 * ``park_tolerance`` 2 deg (the seed stops at 5 deg): the stop is decided on the *measured*
   heading error, and the marker headings of a 640x480 fish-eye at 2 m carry 1-3 deg of
   bias; stopping at 5 deg measured left the true error above 5 deg in 14 of 30 random
-  arenas, at 2 deg in none (``tests/test_sim_overhead_arenas.py``). The acceptance stays
+  arenas, at 2 deg in none (``tests/behaviors/test_overhead_nav_arenas.py``). The acceptance stays
   the seed's 5 deg;
 * markers are found on the raw frame (see ``_locate``) with parameters for small markers
   (``small_marker_parameters``), and the robot's marker in a window around its last place.
@@ -50,7 +50,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from markerservo.behaviors.base import NAN, Behavior, Contract, Goal
+from markerservo.behaviors.base import NAN, Behavior, Contract, Goal, check_common
 from markerservo.camera import CameraModel
 from markerservo.control.waypoint import DONE as WP_DONE
 from markerservo.control.waypoint import PARK as WP_PARK
@@ -81,6 +81,7 @@ _BURGER_MARKER = _BURGER.marker_mount()
 
 # Seed 002's parking acceptance: "until the error goes lower than 5 degrees".
 SEED_PARK_TOLERANCE = math.radians(5.0)
+SEED_REACH_TOLERANCE = 0.05  # seed 002: the robot within 5 cm of the target
 # Plan failures that may clear up on a later frame (markers hidden for a moment).
 _WAIT_FAILURES = frozenset(
     {PlanFailure.ROBOT_NOT_SEEN, PlanFailure.TARGET_NOT_SEEN, PlanFailure.NO_FLOOR}
@@ -176,6 +177,17 @@ class OverheadNavParams:
                     f"overhead-nav: bounds {self.bounds} must be x0, y0, x1, y1 with x0 < x1, "
                     "y0 < y1"
                 )
+        check_common("overhead-nav", self.max_stale_time, self.robot_id, self.target_id)
+        # seed 002's band is 5 cm / 5 deg: a wider tolerance would park outside it
+        if self.reach_tolerance > SEED_REACH_TOLERANCE or self.park_tolerance > SEED_PARK_TOLERANCE:
+            raise ParameterError(
+                "overhead-nav: reach_tolerance and park_tolerance must be within seed 002's "
+                f"band (<= {SEED_REACH_TOLERANCE} m, <= 5 deg)"
+            )
+        if not (0 < self.align_tolerance < self.realign_threshold):
+            raise ParameterError(
+                "overhead-nav: align_tolerance must be > 0 and < realign_threshold (rad)"
+            )
         self.thresholds  # noqa: B018 -- validates the colour spec
         self.waypoint  # noqa: B018 -- validates the controller's numbers
 
@@ -298,9 +310,8 @@ class OverheadNav(Behavior[OverheadNavParams]):
         return self._T_world_cam is not None
 
     def goal(self) -> Goal:
-        """Park on the target marker within seed 002's thresholds."""
-        p = self.params
-        return Goal("park", p.target_id, 0.0, p.reach_tolerance, SEED_PARK_TOLERANCE)
+        """Park on the target marker within seed 002's thresholds (5 cm, 5 deg)."""
+        return Goal("park", self.params.target_id, 0.0, SEED_REACH_TOLERANCE, SEED_PARK_TOLERANCE)
 
     def target_seen(self, obs: Observation) -> bool:
         """The robot's own marker was found in this frame (what the behaviour tracks)."""

@@ -50,7 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from markerservo.behaviors.base import NAN, Behavior, Goal, select_target
+from markerservo.behaviors.base import NAN, Behavior, Goal, check_common, select_target
 from markerservo.control.pbvs import (
     SEED_001_OFFSET,
     PbvsParams,
@@ -160,10 +160,18 @@ class PickAndFollowParams:
             )
         if self.box == self.thymio_id or (self.box is None and self.thymio_id in self.box_ids):
             raise ParameterError("pick-and-follow: the box marker and thymio_id must differ")
-        if len(self.tool_offset) != 3 or len(self.align_goal) != 3:
+        if len(self.tool_offset) != 3 or (
+            self.align_offset is not None and len(self.align_offset) != 3
+        ):
             raise ParameterError(
                 "pick-and-follow: tool_offset and align_offset are (x, y, z) in metres"
             )
+        check_common("pick-and-follow", self.max_stale_time, self.target_id, self.box_id,
+                     self.thymio_id, *self.box_ids)  # fmt: skip
+        if not all(math.isfinite(v) for v in (*self.tool_offset, *self.align_goal)):
+            raise ParameterError("pick-and-follow: tool_offset and align_offset must be finite")
+        if not (math.isfinite(self.search_w) and self.search_w != 0):
+            raise ParameterError("pick-and-follow: search_w must be a non-zero finite rate")
 
     @property
     def box(self) -> int | None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from markerservo.behaviors.base import NAN, Behavior, select_target
+from markerservo.behaviors.base import NAN, Behavior, Goal, check_common, select_target
 from markerservo.errors import ParameterError
 from markerservo.messages import Command, Observation
 
@@ -33,19 +33,22 @@ class SearchAndStopParams:
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.search_w) or self.search_w == 0:
-            raise ParameterError(
-                "search-and-stop: search_w must be a non-zero finite rate (rad/s)"
-            )
-        if not (self.max_stale_time >= 0 and self.lost_timeout >= 0):
-            raise ParameterError(
-                "search-and-stop: max_stale_time and lost_timeout must be >= 0 s"
-            )
+            raise ParameterError("search-and-stop: search_w must be a non-zero finite rate (rad/s)")
+        check_common("search-and-stop", self.max_stale_time, self.target_id)
+        if not (
+            self.max_stale_time >= 0 and math.isfinite(self.lost_timeout) and self.lost_timeout >= 0
+        ):
+            raise ParameterError("search-and-stop: max_stale_time and lost_timeout must be >= 0 s")
 
 
 class SearchAndStop(Behavior[SearchAndStopParams]):
     name = "search-and-stop"
     params_type = SearchAndStopParams
     initial_state = SEARCH
+
+    def goal(self) -> Goal:
+        """Seed 000 task 2: stopped while the marker is in view, turning while it is not."""
+        return Goal("stop_in_view", self.params.target_id)
 
     def reset(self) -> None:
         super().reset()

@@ -1,15 +1,18 @@
 """``bench control``: success rate and time-to-goal over randomised starts, per behaviour,
 without and with ``MarkerTracker``.
 
+Success is the ground-truth judge's verdict (``markerservo.sim.evaluation``), never what
+the behaviour believes:
+
 * ``search-and-stop`` (scene ``search``): robot anywhere in a 1.2 x 1.2 m square, any
-  heading; success = STOPPED at the end with the marker truly inside the field of view;
-  time-to-goal = when the final STOPPED began.
+  heading; success = at rest at the end with the marker truly in the camera's view, never
+  standing still with none in view; time-to-goal = when the final STOPPED began.
 * ``chase`` (scene ``chase``): 0.6-1.8 m from the marker, heading within ±60° of it;
-  success = STOPPED at the end with the true errors inside the seed's 5 cm / 10°.
+  success = at rest at the end with the true errors inside the seed's 5 cm / 10°.
 * ``pick-and-follow`` (scene ``robomaster_pick``): start jittered by ±0.15 m, ±20°; success =
-  the behaviour's own DONE (box picked, carried to the Thymio, released) within 60 s; the
-  box-picked rate (BACK_OFF reached) is reported beside it. Starts jitter around the scene's
-  own start (x = -0.4 m, from where the 640x360 arm camera sees all three boxes).
+  a box truly lifted, carried and put down within 0.3 m of the stopped Thymio within 60 s;
+  the box-picked rate (BACK_OFF reached) is reported beside it. Starts jitter around the
+  scene's own start (x = -0.4 m, from where the 640x360 arm camera sees all three boxes).
 
 Each run ends when the goal state was held 2 s, the behaviour finished, or its time ran out.
 """
@@ -28,7 +31,6 @@ from markerservo.bench.results import SuiteOutput, Table, new_figure, save_figur
 from markerservo.sim.world import World
 from markerservo.tracking import MarkerTracker
 
-HALF_FOV = math.radians(62.2 / 2)
 CHASE_MARKER = (0.61, 0.21)
 
 
@@ -65,16 +67,9 @@ def one_run(behavior: str, seed: int, tracked: bool, duration: float) -> dict[st
     target = {"search": 0, "chase": 0}.get(scene, 74)
     tr = closed_loop(world, bhv, duration, target, MarkerTracker() if tracked else None,
                      settle_s=2.0)  # fmt: skip
-    x, y = tr.x_r[-1], tr.y_r[-1]
-    bearing = math.atan2(y, x) if math.isfinite(x) else math.nan
-    if behavior == "search-and-stop":
-        ok = tr.state[-1] == "STOPPED" and x > 0 and abs(bearing) < HALF_FOV
-    elif behavior == "chase":
-        d_des = float(bhv.params.d_desired)  # the chase behaviour's own (default 0.2 m)
-        ok = (tr.state[-1] == "STOPPED" and abs(x - d_des) < 0.05
-              and abs(bearing) < math.radians(10))  # fmt: skip
-    else:
-        ok = bool(bhv.done and bhv.success)
+    # the ground-truth judge's verdict (sim/evaluation.py), never the behaviour's belief
+    assert tr.verdict is not None and tr.verdict.success is not None
+    ok = tr.verdict.success
     t_goal = (tr.t[-1] if ok else math.nan) if behavior == "pick-and-follow" else _goal_time(tr)
     # pick-and-follow's first milestone: the box held (BACK_OFF starts after GRASP)
     picked = next((t for t, st in zip(tr.t, tr.state, strict=True) if st == "BACK_OFF"), math.nan)
@@ -82,7 +77,9 @@ def one_run(behavior: str, seed: int, tracked: bool, duration: float) -> dict[st
         "picked_at_s": picked,
         "behavior": behavior, "seed": seed, "tracker": tracked, "start": pose,
         "success": bool(ok), "time_to_goal_s": t_goal if ok else math.nan,
-        "final_state": tr.state[-1], "reason": bhv.reason, "sim_time_s": tr.t[-1],
+        "final_state": tr.state[-1], "reason": bhv.reason, "judge": tr.verdict.why,
+        "behaviour_success": bool(bhv.success or tr.state[-1] in GOAL_STATES),
+        "sim_time_s": tr.t[-1],
         "collisions": tr.collisions,
     }  # fmt: skip
 

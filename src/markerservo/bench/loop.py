@@ -14,6 +14,7 @@ from markerservo.behaviors import Behavior
 from markerservo.messages import Command
 from markerservo.pose import inv, rot_z, se3
 from markerservo.runner import GOAL_STATES, build_loop
+from markerservo.sim.evaluation import RunEvaluation, Verdict, settle
 from markerservo.sim.world import World
 from markerservo.tracking import MarkerTracker
 
@@ -33,6 +34,7 @@ class Trace:
     robot: list[tuple[float, float, float]] = field(default_factory=list)
     marker_xy: list[tuple[float, float]] = field(default_factory=list)
     collisions: int = 0
+    verdict: Verdict | None = None  # the ground-truth judge's (sim/evaluation.py)
 
 
 def closed_loop(
@@ -47,6 +49,8 @@ def closed_loop(
     """Run until ``duration``, the behaviour is done, or it held a goal state (STOPPED,
     DONE) for ``settle_s`` seconds."""
     loop, name = build_loop(world, behavior, tracker=tracker)
+    evaluation = RunEvaluation(world, name)
+    loop.observers.append(evaluation)
     tr = Trace()
     goal_since = math.nan
     while world.time < duration - 1e-9:
@@ -74,7 +78,9 @@ def closed_loop(
         tr.given.append(given or (image is None and bool(tr.given) and tr.given[-1]))
         tr.state.append(behavior.state)
     world.step(Command.stop())
+    settle(world)
     tr.collisions = int(sum(world.truth().collisions.values()))
+    tr.verdict = evaluation.verdict(behavior)
     return tr
 
 

@@ -59,6 +59,13 @@ def run_and_report(cfg: RunConfig) -> dict[str, Any]:
     if result.interrupted:
         verdict = "[yellow]interrupted[/]"
     console.print(f"{verdict}: {m.get('reason', '')}", markup=True)
+    believed = m.get("behaviour_success")
+    if not result.interrupted and believed is not None and believed != m.get("success"):
+        console.print(
+            f"[yellow]judged on ground truth:[/] the behaviour believed it "
+            f"{'succeeded' if believed else 'failed'}; truly: {m.get('judge', '')}",
+            markup=True,
+        )
     ttg = m.get("time_to_goal_s")
     parts = [f"time to goal {ttg:.1f} s" if isinstance(ttg, float) else "time to goal: not reached"]
     e_d, e_th = m.get("true_final_distance_error_m"), m.get("true_final_heading_error_deg")
@@ -117,10 +124,13 @@ def _make_command(behavior: str) -> Any:
             ),
         ] = "auto",
     ) -> None:
+        from markerservo.behaviors import make_behavior
         from markerservo.markers import check_backend
         from markerservo.runner import RunConfig
 
-        check_backend(backend)  # one line before the progress bar, not under it
+        # bad input is one line before the progress bar, not under it
+        check_backend(backend)
+        make_behavior(behavior, **parse_params(param))
         cfg = RunConfig(
             behavior=behavior,
             scene=scene or DEFAULT_SCENES.get(behavior, "chase"),

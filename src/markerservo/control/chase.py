@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from markerservo.errors import MarkerServoError
+from markerservo.errors import MarkerServoError, ParameterError
 from markerservo.messages import Command
 from markerservo.robots import ROBOTS
 
@@ -60,7 +60,7 @@ class ChaseParams:
         ):
             val = getattr(self, name)
             if not (isinstance(val, int | float) and math.isfinite(val) and val >= 0):
-                raise MarkerServoError(
+                raise ParameterError(
                     f"chase parameter {name} must be a finite number >= 0, got {val!r}"
                 )
 

@@ -1,21 +1,31 @@
 """What truly happened in a simulated run: an observer of the servo loop that reads the
-world's ground truth (never shown to the behaviour) and turns it into metrics.
+world's ground truth (never shown to the behaviour), turns it into metrics and judges the
+run: ``success`` in metrics.json is this verdict, not what the behaviour believes.
 
-The behaviour's ``goal()`` says what to judge: a stand-off in front of a marker (chase),
-parking on a marker (overhead-nav), a hand-over (pick-and-follow). The figures are the
-ground-truth ``true_*`` / ``final_*`` metrics of metrics.json; detection rates count what
-the behaviour saw.
+The behaviour's ``goal()`` says what to judge, each against the seeds' thresholds:
+- ``stand_off`` (chase, seed 000): at the end the robot is at rest, its true distance
+  error within 5 cm and its true heading error within 10 deg of the marker;
+- ``stop_in_view`` (search-and-stop, seed 000 task 2): at the end it stands still with the
+  marker truly in the camera's view, and it never stood still for long with none in view;
+- ``handover`` (pick-and-follow, seed 001): a box was truly lifted, carried, and left on
+  the floor within 0.3 m of the Thymio, which has stopped;
+- ``park`` (overhead-nav, seed 002): the base within 5 cm of the target, the heading within
+  5 deg of its, no collision.
+The figures are the ground-truth ``true_*`` / ``final_*`` metrics; detection rates count
+what the behaviour saw.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from markerservo.behaviors.base import Behavior, Goal
 from markerservo.loop import LoopStep
+from markerservo.messages import Command
 from markerservo.pose import inv, rot_z, se3, wrap_angle, yaw_of
 from markerservo.sim.world import Footprint, Truth, World
 
@@ -97,17 +107,46 @@ def _deg(a: float) -> float | None:
     return math.degrees(a) if math.isfinite(a) else None
 
 
+RELEASE_RADIUS_M = 0.3  # seed 001: the box is put down next to the Thymio
+AT_REST_V = 0.01  # m/s: slower than this counts as standing still
+AT_REST_W = 0.05  # rad/s
+IDLE_GRACE_S = 1.0  # search-and-stop may pause this long with no marker in view
+
+
+def settle(world: World, max_s: float = 3.0) -> None:
+    """Step the world with zero commands until the controlled robot is at rest (at most
+    ``max_s``): a run is judged where the robot comes to rest, not mid-deceleration."""
+    t_end = world.time + max_s
+    while world.time < t_end:
+        r = world.truth().robots[world.controlled]
+        if abs(r.v) < AT_REST_V and abs(r.vy) < AT_REST_V and abs(r.w) < AT_REST_W:
+            return
+        world.step(Command.stop())
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The judge's word on a run: ``success`` (None: the goal is not judged) and why."""
+
+    success: bool | None
+    why: str
+
+
 class RunEvaluation:
     """Ground truth of one run, sampled at every loop step (a ``StepObserver``)."""
 
     wants_frames = False
 
-    def __init__(self, world: World) -> None:
+    def __init__(self, world: World, camera: str | None = None) -> None:
         self.world = world
+        self.camera = camera or world.primary_camera
         r0 = world.truth().robots[world.controlled]
         self.path: list[tuple[float, float]] = [(r0.x, r0.y)]
         self.min_clearance = math.inf
         self.frames = self.detected = self.after_first = self.seen_after = 0
+        self.lifted: set[str] = set()  # objects the robots truly held at some step
+        self.idle_blind_s = 0.0  # longest true stand-still with no marker in view
+        self._idle_since = math.nan
 
     def on_step(self, step: LoopStep) -> None:
         if step.image is not None:
@@ -120,6 +159,13 @@ class RunEvaluation:
         r = truth.robots[self.world.controlled]
         self.path.append((r.x, r.y))
         self.min_clearance = min(self.min_clearance, clearance(truth, self.world.controlled))
+        self.lifted |= {name for name in truth.held.values() if name}
+        blind = not truth.visible.get(self.camera)
+        if blind and abs(r.v) < AT_REST_V and abs(r.w) < AT_REST_W:
+            self._idle_since = step.t if math.isnan(self._idle_since) else self._idle_since
+            self.idle_blind_s = max(self.idle_blind_s, step.t - self._idle_since)
+        else:
+            self._idle_since = math.nan
 
     def close(self) -> None:
         pass
@@ -131,6 +177,69 @@ class RunEvaluation:
         if goal.kind == "park":
             return park_errors(self.world, goal.marker_id)
         return math.nan, math.nan  # nothing to measure (hand-over: see handover_metrics)
+
+    def verdict(self, behavior: Behavior[Any], interrupted: bool = False) -> Verdict:
+        """Whether the run truly reached the behaviour's goal (see the module docstring)."""
+        if interrupted:
+            return Verdict(False, "interrupted before the goal was judged")
+        goal = behavior.goal()
+        truth = self.world.truth()
+        r = truth.robots[self.world.controlled]
+        at_rest = abs(r.v) < AT_REST_V and abs(r.vy) < AT_REST_V and abs(r.w) < AT_REST_W
+        if goal.kind in ("stand_off", "park"):
+            e_d, e_th = self.goal_errors(goal)
+            what = "from the stand-off point" if goal.kind == "stand_off" else "from the target"
+            if not (math.isfinite(e_d) and math.isfinite(e_th)):
+                return Verdict(False, f"no target at the end (marker {goal.marker_id})")
+            band = (f"{100 * abs(e_d):.1f} cm {what} (limit {100 * goal.distance_tolerance:g}),"
+                    f" heading {math.degrees(abs(e_th)):.1f} deg "
+                    f"(limit {math.degrees(goal.heading_tolerance):g})")  # fmt: skip
+            if abs(e_d) >= goal.distance_tolerance or abs(e_th) >= goal.heading_tolerance:
+                return Verdict(False, "truly " + band)
+            if not at_rest:
+                return Verdict(False, f"still moving at the end, {band}")
+            hits = int(sum(int(n) for n in truth.collisions.values()))
+            if goal.kind == "park" and hits:
+                return Verdict(False, f"{hits} collision(s), {band}")
+            return Verdict(True, "truly " + band)
+        if goal.kind == "stop_in_view":
+            return self._judge_search(goal, at_rest)
+        if goal.kind == "handover":
+            return self._judge_handover()
+        return Verdict(None, "the behaviour's goal is not judged")
+
+    def _judge_search(self, goal: Goal, at_rest: bool) -> Verdict:
+        seen = {m.id for m in self.world.truth().visible.get(self.camera, [])}
+        in_view = bool(seen) if goal.marker_id is None else goal.marker_id in seen
+        if self.idle_blind_s > IDLE_GRACE_S:
+            return Verdict(False, f"stood still {self.idle_blind_s:.1f} s with no marker in view")
+        if not at_rest:
+            return Verdict(
+                False, "still turning at the end" + (" with a marker in view" if in_view else "")
+            )
+        if not in_view:
+            return Verdict(False, "stopped with no marker truly in view")
+        return Verdict(True, f"stopped with marker(s) {sorted(seen)} truly in view")
+
+    def _judge_handover(self) -> Verdict:
+        h = handover_metrics(self.world)
+        box = h.get("box_moved")
+        if not self.lifted:
+            return Verdict(False, "no box was ever lifted")
+        if box is None or h.get("box_held_at_end"):
+            return Verdict(False, f"box {box or sorted(self.lifted)[0]} was not put down")
+        d = h.get("true_release_distance_m")
+        if d is None or not d < RELEASE_RADIUS_M:
+            return Verdict(False, f"{box} put down {d:.2f} m from the other robot (limit 0.3)"
+                           if d is not None else f"{box} put down with no other robot")  # fmt: skip
+        truth = self.world.truth()
+        moving = [n for n, r in truth.robots.items()
+                  if n != self.world.controlled and (abs(r.v) >= AT_REST_V or abs(r.w) >= AT_REST_W)]  # fmt: skip
+        if moving:
+            return Verdict(
+                False, f"{box} put down {d:.2f} m from {', '.join(moving)}, still moving"
+            )
+        return Verdict(True, f"{box} lifted, carried and put down {d:.2f} m from the other robot")
 
     def metrics(self, behavior: Behavior[Any]) -> dict[str, Any]:
         """The ground-truth metrics at the end of the run."""
