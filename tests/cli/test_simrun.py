@@ -40,6 +40,8 @@ def test_sigint_mid_run_leaves_a_complete_run_directory(tmp_path: Path) -> None:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # started as a background job of a script is: with SIGINT ignored (inherited)
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
     )
     try:
         events = out / "events.jsonl"

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import signal
+import threading
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -38,10 +40,21 @@ def parse_params(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
+def _interruptible() -> None:
+    """Let SIGINT interrupt the run even when it was started with SIGINT ignored (a
+    background job of a non-interactive shell inherits SIG_IGN): ``kill -INT`` or Ctrl-C
+    must stop the robot and still leave a complete run directory."""
+    if threading.current_thread() is threading.main_thread() and (
+        signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    ):
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def run_and_report(cfg: RunConfig) -> dict[str, Any]:
     """Run with a progress bar, then print the verdict, the key numbers and the files."""
     from markerservo.runner import run
 
+    _interruptible()
     duration = cfg.duration
     columns = (
         TextColumn("[bold]{task.description}"),
