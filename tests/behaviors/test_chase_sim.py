@@ -9,6 +9,7 @@ and a marker moving sideways at 0.1 m/s stays in view in >= 95 % of frames after
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -116,3 +117,24 @@ def test_lateral_marker_at_0p1_m_s_stays_in_view() -> None:
         world=world,
     )  # fmt: skip
     assert result.metrics["seen_after_first_sight"] >= 0.95, result.metrics
+
+
+EXPOSURE_S = 0.04  # a 40 ms exposure: the search spin smears the marker over ~10 px
+
+
+def _blurred(seed: int) -> World:
+    overrides = random_start(seed)
+    overrides["cameras"] = {"front": {"effects": {"exposure": EXPOSURE_S, "blur_samples": 6}}}
+    return World.from_scene("chase", seed=seed, overrides=overrides)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 6])
+def test_the_stop_and_look_search_finds_the_marker_through_motion_blur(seed: int) -> None:
+    """Starts where turning all the time never decodes the smeared marker (the search
+    runs out of time in SEARCH); holding still between turns takes sharp frames."""
+    cfg = RunConfig("chase", "chase", seed=seed, duration=60.0, out_dir=None)
+    spin = run(replace(cfg, params={"search_look_s": 0.0}), world=_blurred(seed)).metrics
+    assert not spin["success"] and spin["state"] == "SEARCH", spin["judge"]
+    m = run(cfg, world=_blurred(seed)).metrics
+    assert m["success"] and m["state"] == "STOPPED", m["judge"]
+    assert abs(m["true_final_distance_error_m"]) < 0.05

@@ -114,8 +114,8 @@ def test_watchdog_trips_without_any_image_after_start() -> None:
 
 def test_lost_target_longer_than_the_behaviour_allows_stops_the_search() -> None:
     c = core()
-    # chase: lost_timeout 1 s + two search turns at 0.5 rad/s
-    assert math.isclose(c.lost_target_timeout, 1.0 + 4 * math.pi / 0.5)
+    # chase: lost_timeout 1 s + two search turns at 0.5 rad/s, turning 0.5 s of every 0.8 s
+    assert math.isclose(c.lost_target_timeout, 1.0 + 4 * math.pi / 0.5 * 0.8 / 0.5)
     assert default_lost_target_timeout(c.behavior) == c.lost_target_timeout
     assert math.isclose(
         ServoCore(ServoConfig(behavior="pick-and-follow"), camera=CAM).lost_target_timeout,

@@ -136,6 +136,30 @@ def _coerce(name: str, value: Any, default: Any, hint: Any) -> Any:
 MAX_STALE_TIME_S = 1.0  # repeating a command longer than this without a frame is driving blind
 
 
+def stop_and_look(time_in_state: float, rate: float, turn_s: float, look_s: float) -> float:
+    """The yaw rate of a search that turns ``turn_s`` at ``rate`` then holds still
+    ``look_s`` (0: turn all the time). Why: a camera turning at 0.5 rad/s smears a marker
+    over ~5 px in a 20 ms exposure and it is never decoded; the frames taken while the
+    robot holds still are sharp. Each turn must stay below the field of view (0.25 rad at
+    the defaults, a quarter of the TurtleBot3's 62 deg) so that no bearing is skipped."""
+    if look_s <= 0:
+        return rate
+    return rate if time_in_state % (turn_s + look_s) < turn_s else 0.0
+
+
+def check_search(owner: str, rate: float, turn_s: float, look_s: float) -> None:
+    """A search turns (non-zero finite rate) in steps smaller than a camera's view."""
+    if not (math.isfinite(rate) and rate != 0):
+        raise ParameterError(f"{owner}: search_w must be a non-zero finite rate (rad/s)")
+    if not (math.isfinite(turn_s) and turn_s > 0 and math.isfinite(look_s) and look_s >= 0):
+        raise ParameterError(f"{owner}: search_turn_s must be > 0 s and search_look_s >= 0 s")
+    if abs(rate) * turn_s > math.radians(45.0):
+        raise ParameterError(
+            f"{owner}: one search step turns {math.degrees(abs(rate) * turn_s):.0f} deg "
+            "(search_w * search_turn_s); keep it under 45 deg so no bearing is skipped"
+        )
+
+
 def check_common(owner: str, max_stale_time: float, *ids: int | None) -> None:
     """Checks every behaviour's parameters share: the stale-frame time and marker ids."""
     if not (math.isfinite(max_stale_time) and 0 <= max_stale_time <= MAX_STALE_TIME_S):

@@ -19,7 +19,9 @@ from markerservo.behaviors.base import (
     Behavior,
     Goal,
     check_common,
+    check_search,
     select_target,
+    stop_and_look,
 )
 from markerservo.behaviors.base import SEED_HEADING_TOLERANCE_RAD as SEED_ANGLE
 from markerservo.control.chase import ChaseParams, chase_command
@@ -33,7 +35,9 @@ SEARCH, TRACK, STOPPED, LOST = "SEARCH", "TRACK", "STOPPED", "LOST"
 class ChaseBehaviorParams:
     """Chase-law numbers (seed 000 defaults, see ``ChaseParams``) plus the state machine's.
 
-    ``search_w`` (rad/s) initial search rate and direction (+ = left); ``lost_timeout`` (s)
+    ``search_w`` (rad/s) initial search rate and direction (+ = left), turning
+    ``search_turn_s`` then holding still ``search_look_s`` for sharp frames (0: turn all the
+    time; see ``stop_and_look``); ``lost_timeout`` (s)
     hold time before searching; ``resume_distance`` / ``resume_angle``: leave STOPPED when
     |e_d| or |e_θ| exceed them (1.5x the stop thresholds); ``finish_on_goal``: end the
     behaviour (done, success) on reaching STOPPED instead of standing guard.
@@ -51,6 +55,8 @@ class ChaseBehaviorParams:
     stop_distance: float = ChaseParams.stop_distance
     stop_angle: float = ChaseParams.stop_angle
     search_w: float = 0.5
+    search_turn_s: float = 0.5
+    search_look_s: float = 0.3
     lost_timeout: float = 1.0
     resume_distance: float = 0.075
     resume_angle: float = math.radians(15.0)
@@ -62,8 +68,7 @@ class ChaseBehaviorParams:
 
     def __post_init__(self) -> None:
         self.chase  # noqa: B018 -- validates the law's numbers
-        if not (math.isfinite(self.search_w) and self.search_w != 0):
-            raise ParameterError("chase: search_w must be a non-zero finite rate (rad/s)")
+        check_search("chase", self.search_w, self.search_turn_s, self.search_look_s)
         if not (self.lost_timeout >= 0 and self.max_stale_time >= 0):
             raise ParameterError("chase: lost_timeout and max_stale_time must be >= 0 s")
         # seed 000's band is 5 cm / 10 deg: a wider stop band, or a margin that widens it,
@@ -168,4 +173,7 @@ class ChaseBehavior(Behavior[ChaseBehaviorParams]):
         self._set_telemetry(NAN, NAN, NAN)
         if self.state == LOST:
             return Command.stop()
-        return Command(0.0, 0.0, self._search_sign * abs(p.search_w))
+        rate = self._search_sign * abs(p.search_w)
+        return Command(
+            0.0, 0.0, stop_and_look(self.time_in_state, rate, p.search_turn_s, p.search_look_s)
+        )

@@ -10,7 +10,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from markerservo.behaviors.base import NAN, Behavior, Goal, check_common, select_target
+from markerservo.behaviors.base import (
+    NAN,
+    Behavior,
+    Goal,
+    check_common,
+    check_search,
+    select_target,
+    stop_and_look,
+)
 from markerservo.errors import ParameterError
 from markerservo.messages import Command, Observation
 
@@ -24,16 +32,19 @@ class SearchAndStopParams:
     a 60° field of view in ~20 frames. ``target_id``: only this marker stops the robot (None:
     any marker). ``lost_timeout``: how long the marker must be gone before rotating again
     (0: at once, as the seed says; a few frames filter missed detections).
-    ``max_stale_time``: how long to repeat the last command without a frame."""
+    ``max_stale_time``: how long to repeat the last command without a frame.
+    ``search_turn_s`` / ``search_look_s``: turn that long, then hold still that long for
+    sharp frames (``stop_and_look``; 0: turn all the time)."""
 
     search_w: float = 0.5
+    search_turn_s: float = 0.5
+    search_look_s: float = 0.3
     target_id: int | None = None
     lost_timeout: float = 0.0
     max_stale_time: float = 0.5
 
     def __post_init__(self) -> None:
-        if not math.isfinite(self.search_w) or self.search_w == 0:
-            raise ParameterError("search-and-stop: search_w must be a non-zero finite rate (rad/s)")
+        check_search("search-and-stop", self.search_w, self.search_turn_s, self.search_look_s)
         check_common("search-and-stop", self.max_stale_time, self.target_id)
         if not (
             self.max_stale_time >= 0 and math.isfinite(self.lost_timeout) and self.lost_timeout >= 0
@@ -64,7 +75,8 @@ class SearchAndStop(Behavior[SearchAndStopParams]):
             if self.state == STOPPED and obs.t - self._last_seen_t < p.lost_timeout:
                 return Command.stop()
             self._go(SEARCH, "no marker in view")
-            return Command(0.0, 0.0, p.search_w)
+            rate = stop_and_look(self.time_in_state, p.search_w, p.search_turn_s, p.search_look_s)
+            return Command(0.0, 0.0, rate)
         self._last_seen_t = obs.t
         self._go(STOPPED, f"marker {m.id} detected")
         self._set_telemetry(NAN, m.bearing, m.id, distance_m=m.distance)

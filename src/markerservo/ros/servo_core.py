@@ -196,7 +196,8 @@ def camera_pose_to_T(pose: tuple[float, ...] | list[float]) -> Mat:
 
 def default_lost_target_timeout(bhv: Behavior[Any]) -> float:
     """How long a behaviour may look for its target: lost_timeout + search_timeout when it
-    has one, else lost_timeout + two full search turns at search_w, else 30 s."""
+    has one, else lost_timeout + two full search turns at search_w (stop-and-look pauses
+    included), else 30 s."""
     p = bhv.params
     lost = float(getattr(p, "lost_timeout", 0.0) or 0.0)
     search_timeout = getattr(p, "search_timeout", None)
@@ -204,7 +205,10 @@ def default_lost_target_timeout(bhv: Behavior[Any]) -> float:
         return lost + float(search_timeout)
     w = getattr(p, "search_w", None)
     if isinstance(w, int | float) and math.isfinite(w) and w != 0:
-        return lost + 2 * 2 * math.pi / abs(float(w))
+        # a stop-and-look search turns search_turn_s out of every turn + look seconds
+        turn = float(getattr(p, "search_turn_s", 1.0) or 1.0)
+        look = float(getattr(p, "search_look_s", 0.0) or 0.0)
+        return lost + 2 * 2 * math.pi / abs(float(w)) * (turn + look) / turn
     return 30.0
 
 
