@@ -148,6 +148,32 @@ class RunEvaluation:
         self.idle_blind_s = 0.0  # longest true stand-still with no marker in view
         self._idle_since = math.nan
 
+    def markers_in_view(self) -> set[int]:
+        """Markers truly in the camera's view now: fully visible (the world's test), or with
+        the centre of a face that looks at the camera inside the image (a marker cut by
+        the image border by a pixel is in view: the detector is right to see it)."""
+        truth = self.world.truth()
+        seen = {v.id for v in truth.visible.get(self.camera, [])}
+        cam = self.world.cameras[self.camera]
+        if cam.T_world_cam is not None:
+            T_wc = cam.T_world_cam
+        elif cam.robot is not None and cam.T_base_cam is not None:
+            r = truth.robots[cam.robot]
+            T_wc = se3(rot_z(r.theta), [r.x, r.y, 0.0]) @ cam.T_base_cam
+        else:
+            return seen
+        w, h = cam.model.size
+        T_cw = inv(T_wc)
+        for mid, T_wm in truth.marker_poses.items():
+            T_cm = T_cw @ T_wm
+            centre = T_cm[:3, 3]
+            if centre[2] <= 0.01 or float(T_cm[:3, 2] @ centre) >= 0:
+                continue  # behind the camera, or seen from behind
+            u, v = cam.model.project(centre[None, :])[0]
+            if 0 <= u <= w - 1 and 0 <= v <= h - 1:
+                seen.add(mid)
+        return seen
+
     def on_step(self, step: LoopStep) -> None:
         if step.image is not None:
             self.frames += 1
@@ -160,7 +186,7 @@ class RunEvaluation:
         self.path.append((r.x, r.y))
         self.min_clearance = min(self.min_clearance, clearance(truth, self.world.controlled))
         self.lifted |= {name for name in truth.held.values() if name}
-        blind = not truth.visible.get(self.camera)
+        blind = not self.markers_in_view()
         if blind and abs(r.v) < AT_REST_V and abs(r.w) < AT_REST_W:
             self._idle_since = step.t if math.isnan(self._idle_since) else self._idle_since
             self.idle_blind_s = max(self.idle_blind_s, step.t - self._idle_since)
@@ -209,7 +235,7 @@ class RunEvaluation:
         return Verdict(None, "the behaviour's goal is not judged")
 
     def _judge_search(self, goal: Goal, at_rest: bool) -> Verdict:
-        seen = {m.id for m in self.world.truth().visible.get(self.camera, [])}
+        seen = self.markers_in_view()
         in_view = bool(seen) if goal.marker_id is None else goal.marker_id in seen
         if self.idle_blind_s > IDLE_GRACE_S:
             return Verdict(False, f"stood still {self.idle_blind_s:.1f} s with no marker in view")
