@@ -33,7 +33,7 @@ from markerservo.pose import MarkerSizes
 from markerservo.report.overlay import annotate
 from markerservo.report.recorder import RunRecorder
 from markerservo.sim.evaluation import RunEvaluation, settle
-from markerservo.sim.world import World
+from markerservo.sim.world import SimObservation, World
 from markerservo.tracking import MarkerTracker
 
 # The seed-000 stop thresholds the true final errors are judged against.
@@ -277,13 +277,23 @@ def _recorder(
     return rec
 
 
+def step_world(world: World, loop: ServoLoop, camera: str) -> tuple[SimObservation, LoopStep]:
+    """One simulator step driving the loop: the world moves under the last command sent
+    and renders; the loop answers the new frame (if ``camera`` delivered one)."""
+    sim = world.step(loop.last_command)
+    step = loop.step(
+        sim.images.get(camera), sim.time, sim.odometry, world.dt,
+        stamp=sim.stamps.get(camera, sim.time),
+    )  # fmt: skip
+    return sim, step
+
+
 def _drive(
     world: World, loop: ServoLoop, camera: str, config: RunConfig, progress: ProgressFn | None
 ) -> bool:
     """Step world and loop until the behaviour is done, held a goal state for the settle
     time, or time runs out; True when Ctrl-C ended it."""
     bhv = loop.behavior
-    cmd = Command.stop()
     goal_since = math.nan
     try:
         while world.time < config.duration - 1e-9 and not bhv.done:
@@ -293,12 +303,7 @@ def _drive(
                     break
             else:
                 goal_since = math.nan
-            sim = world.step(cmd)
-            step = loop.step(
-                sim.images.get(camera), sim.time, sim.odometry, world.dt,
-                stamp=sim.stamps.get(camera, sim.time),
-            )  # fmt: skip
-            cmd = step.command
+            sim, _ = step_world(world, loop, camera)
             if progress is not None:
                 progress(sim.time, bhv.state)
     except KeyboardInterrupt:

@@ -16,17 +16,10 @@ import pytest
 
 from markerservo.behaviors import make_behavior
 from markerservo.behaviors.chase import STOPPED, TRACK
-from markerservo.runner import RunConfig, build_loop, run
+from markerservo.runner import RunConfig, build_loop, run, step_world
 from markerservo.sim.world import World
 
 sim = pytest.importorskip("markerservo.sim")
-
-
-def _step(world, loop, name):  # type: ignore[no-untyped-def]
-    """One simulator step driving the servo loop (what the runner does, without recording)."""
-    so = world.step(loop.last_command)
-    return so, loop.step(so.images.get(name), so.time, so.odometry, world.dt,
-                         stamp=so.stamps.get(name, so.time))  # fmt: skip
 
 
 def test_chase_scene_stops_20cm_in_front_of_the_marker() -> None:
@@ -36,7 +29,7 @@ def test_chase_scene_stops_20cm_in_front_of_the_marker() -> None:
     assert name == "front"
     t_stop = None
     for _ in range(int(25 / world.dt)):
-        so, step = _step(world, loop, name)
+        so, step = step_world(world, loop, name)
         cmd = step.command
         if behavior.state == STOPPED:
             t_stop = so.time

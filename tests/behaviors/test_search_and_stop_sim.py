@@ -6,16 +6,9 @@ from __future__ import annotations
 import pytest
 
 from markerservo.behaviors import make_behavior
-from markerservo.runner import build_loop
+from markerservo.runner import build_loop, step_world
 
 sim = pytest.importorskip("markerservo.sim")
-
-
-def _step(world, loop, name):  # type: ignore[no-untyped-def]
-    """One simulator step driving the servo loop (what the runner does, without recording)."""
-    so = world.step(loop.last_command)
-    return so, loop.step(so.images.get(name), so.time, so.odometry, world.dt,
-                         stamp=so.stamps.get(name, so.time))  # fmt: skip
 
 
 def test_search_and_stop_in_the_sim_stop_resume_stop() -> None:
@@ -24,7 +17,7 @@ def test_search_and_stop_in_the_sim_stop_resume_stop() -> None:
     loop, name = build_loop(world, b)
     hidden_at = shown_at = None
     for k in range(int(30 / world.dt)):
-        so, step = _step(world, loop, name)
+        so, step = step_world(world, loop, name)
         cmd = step.command
         stops = [e for e in b.transitions if e.to_state == "STOPPED"]
         if hidden_at is None and stops and k > 10:

@@ -13,7 +13,7 @@ from typing import Any
 from markerservo.behaviors import Behavior
 from markerservo.messages import Command
 from markerservo.pose import inv, rot_z, se3
-from markerservo.runner import GOAL_STATES, build_loop
+from markerservo.runner import GOAL_STATES, build_loop, step_world
 from markerservo.sim.evaluation import RunEvaluation, Verdict, settle
 from markerservo.sim.world import World
 from markerservo.tracking import MarkerTracker
@@ -62,11 +62,8 @@ def closed_loop(
                 break
         else:
             goal_since = math.nan
-        sim = world.step(loop.last_command)
-        image = sim.images.get(name)
-        step = loop.step(
-            image, sim.time, sim.odometry, world.dt, stamp=sim.stamps.get(name, sim.time)
-        )
+        sim, step = step_world(world, loop, name)
+        image = step.image
         raw = step.percept.observation.markers if step.percept is not None else ()
         _sample_truth(world, target_id, tr)
         tr.t.append(sim.time)
