@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
-from markerservo.boards import BoardSpec, board_image
+from markerservo.boards import BoardSpec
 from markerservo.calibration import (
     CalibrationResult,
     calibrate,
@@ -20,10 +20,8 @@ from markerservo.calibration import (
 )
 from markerservo.camera import CameraModel
 from markerservo.errors import MarkerServoError
-from markerservo.pose import rot_x, rot_y, rot_z, se3
-from markerservo.sim.render import Effects, apply_effects, render_planar
-
-FACING = rot_x(math.pi)  # board z towards the camera, board y up = image up
+from markerservo.sim.calibration_views import board_views
+from markerservo.sim.render import Effects, apply_effects
 
 PLUMB_BOB = CameraModel(
     np.array([[500.0, 0.0, 322.5], [0.0, 498.0, 237.3], [0.0, 0.0, 1.0]]),
@@ -50,49 +48,14 @@ DEPTHS = {  # board distances (m) at which it spans roughly a third to a half of
     ("fisheye", "chessboard"): (0.18, 0.4),
     ("fisheye", "charuco"): (0.2, 0.45),
 }
-PX_PER_SQUARE = 32
-
-
-def board_points_in_plane(board: BoardSpec) -> np.ndarray:
-    """Inner corners in render_planar's plane frame (centred, y up)."""
-    w, h = board.size_m
-    p = board.object_points() - [w / 2, h / 2, 0.0]
-    p[:, 1] *= -1.0
-    return p
 
 
 @cache
 def rendered_views(
     model: str, kind: str, n: int = 18, seed: int = 1
 ) -> tuple[tuple[str, np.ndarray], ...]:
-    """``n`` views with the whole board inside the image: centre anywhere in the middle
-    70 % of the frame, tilts up to 40 degrees, seeded."""
-    cam, board = CAMERAS[model], BOARDS[kind]
-    # An anti-aliased texture (the renderer samples it bilinearly, without mip-maps).
-    tex = cv2.GaussianBlur(board_image(board, PX_PER_SQUARE, 1.0), (0, 0), 0.8)
-    width_m = tex.shape[1] * board.square / PX_PER_SQUARE
-    corners = board_points_in_plane(board)
-    rng = np.random.default_rng(seed)
-    w, h = cam.size
-    views: list[tuple[str, np.ndarray]] = []
-    while len(views) < n:
-        z = rng.uniform(*DEPTHS[(model, kind)])
-        R = (
-            rot_z(rng.uniform(-0.3, 0.3))
-            @ rot_y(rng.uniform(-0.7, 0.7))
-            @ rot_x(rng.uniform(-0.7, 0.7))
-            @ FACING
-        )
-        centre = np.array([[rng.uniform(0.15, 0.85) * w, rng.uniform(0.15, 0.85) * h]])
-        T = se3(R, cam.unproject(centre, z)[0])
-        px = cam.project(corners @ T[:3, :3].T + T[:3, 3])
-        inside = (px[:, 0] > 15) & (px[:, 0] < w - 16) & (px[:, 1] > 15) & (px[:, 1] < h - 16)
-        if not inside.all():
-            continue
-        img = render_planar(cam, T, tex, width_m)
-        img.setflags(write=False)
-        views.append((f"view{len(views):02d}.png", img))
-    return tuple(views)
+    """``n`` seeded views of the board (markerservo.sim.calibration_views.board_views)."""
+    return tuple(board_views(CAMERAS[model], BOARDS[kind], n, seed, DEPTHS[(model, kind)]))
 
 
 @cache

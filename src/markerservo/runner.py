@@ -32,6 +32,7 @@ from markerservo.messages import Command, Odometry
 from markerservo.pose import MarkerSizes
 from markerservo.report.overlay import annotate
 from markerservo.report.recorder import RunRecorder
+from markerservo.sim.calibration_views import calibrated_model
 from markerservo.sim.evaluation import RunEvaluation, settle
 from markerservo.sim.world import SimObservation, World
 from markerservo.tracking import MarkerTracker
@@ -59,6 +60,9 @@ class RunConfig:
     settle_s: float | None = 2.0
     tracker: bool = False  # smooth poses, reject ID glitches and flips (markerservo.tracking)
     backend: str = "auto"  # detection back end: auto | opencv | apriltag3 (markers.Detector)
+    # the behaviour's camera model from markerservo calibrate on chessboard views rendered
+    # through the camera (sim.calibration_views), instead of the scene file's
+    calibrate: bool = False
     view: bool = False  # live window (needs a display)
     record: Path | None = None  # also write images, poses and commands as ROS 2 MCAP
 
@@ -108,27 +112,33 @@ def _behavior_camera(world: World, bhv: Behavior[Any]) -> str:
 
 
 def build_loop(
-    world: World, bhv: Behavior[Any], backend: str = "auto", tracker: MarkerTracker | None = None
+    world: World,
+    bhv: Behavior[Any],
+    backend: str = "auto",
+    tracker: MarkerTracker | None = None,
+    calibrate: bool = False,
 ) -> tuple[ServoLoop, str]:
     """The servo loop for ``bhv`` in ``world`` and the name of the camera it uses.
 
     The calibration is what the scene file states (what a user has in their calibration
     file), not a per-step truth: an onboard camera's model and mount, or a fixed camera's
-    model and pose in the world.
+    model and pose in the world. With ``calibrate`` the camera model is the one
+    ``markerservo calibrate`` estimates from chessboard views rendered through the camera.
     """
     name = _behavior_camera(world, bhv)
     detector, sizes = _detector_for(world, backend)
     limiter = Limiter(limits_for(world.robot(world.controlled).spec.type))
     cam = world.cameras[name]
+    spec = next(c for c in world.scene.cameras if c.name == name)
+    model = calibrated_model(spec.model) if calibrate else spec.model
     if bhv.contract.camera == "fixed":
-        spec = next(c for c in world.scene.cameras if c.name == name)
         T_world_cam = np.asarray(spec.pose, dtype=np.float64).copy()
         loop = ServoLoop.for_behavior(
-            bhv, spec.model, detector, sizes, limiter, T_world_cam=T_world_cam
+            bhv, model, detector, sizes, limiter, T_world_cam=T_world_cam
         )
     else:
         loop = ServoLoop.for_behavior(
-            bhv, cam.model, detector, sizes, limiter, T_base_cam=np.asarray(cam.T_base_cam),
+            bhv, model, detector, sizes, limiter, T_base_cam=np.asarray(cam.T_base_cam),
             tracker=tracker,
         )  # fmt: skip
     return loop, name
@@ -346,7 +356,7 @@ def run(
     )
     bhv = behavior or make_behavior(config.behavior, **config.params)
     loop, camera = build_loop(
-        world, bhv, config.backend, MarkerTracker() if config.tracker else None
+        world, bhv, config.backend, MarkerTracker() if config.tracker else None, config.calibrate
     )
     frames = _Frames(bhv)
     # before the recorder: a window that cannot open must not leave a half run directory

@@ -128,6 +128,13 @@ def _make_command(behavior: str) -> Any:
         tracker: Annotated[
             bool, typer.Option(help="Smooth poses; reject ID glitches and pose flips.")
         ] = False,
+        calibrate: Annotated[
+            bool,
+            typer.Option(
+                help="Give the behaviour the camera model markerservo calibrate estimates "
+                "from chessboard views rendered through the camera, not the scene's."
+            ),
+        ] = False,
         backend: Annotated[
             str,
             typer.Option(
@@ -155,6 +162,7 @@ def _make_command(behavior: str) -> Any:
             params=parse_params(param),
             settle_s=None if full_duration else 2.0,
             tracker=tracker,
+            calibrate=calibrate,
             backend=backend,
             view=view,
             record=record,
