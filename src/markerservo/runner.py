@@ -133,9 +133,7 @@ def build_loop(
     model = calibrated_model(spec.model) if calibrate else spec.model
     if bhv.contract.camera == "fixed":
         T_world_cam = np.asarray(spec.pose, dtype=np.float64).copy()
-        loop = ServoLoop.for_behavior(
-            bhv, model, detector, sizes, limiter, T_world_cam=T_world_cam
-        )
+        loop = ServoLoop.for_behavior(bhv, model, detector, sizes, limiter, T_world_cam=T_world_cam)
     else:
         loop = ServoLoop.for_behavior(
             bhv, model, detector, sizes, limiter, T_base_cam=np.asarray(cam.T_base_cam),
@@ -367,7 +365,7 @@ def run(
     rec = _recorder(config, world, bhv, loop.limiter.limits) if config.out_dir is not None else None
     if rec is not None:
         loop.observers.append(_Recording(rec, world, frames, config.video))
-    evaluation = RunEvaluation(world, camera)
+    evaluation = RunEvaluation(world, camera, watch_view=bhv.goal().kind == "stop_in_view")
     loop.observers.append(evaluation)
     wall0 = time.monotonic()
     try:

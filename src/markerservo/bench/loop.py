@@ -49,7 +49,7 @@ def closed_loop(
     """Run until ``duration``, the behaviour is done, or it held a goal state (STOPPED,
     DONE) for ``settle_s`` seconds."""
     loop, name = build_loop(world, behavior, tracker=tracker)
-    evaluation = RunEvaluation(world, name)
+    evaluation = RunEvaluation(world, name, watch_view=behavior.goal().kind == "stop_in_view")
     loop.observers.append(evaluation)
     tr = Trace()
     goal_since = math.nan

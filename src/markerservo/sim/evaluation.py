@@ -137,9 +137,12 @@ class RunEvaluation:
 
     wants_frames = False
 
-    def __init__(self, world: World, camera: str | None = None) -> None:
+    def __init__(self, world: World, camera: str | None = None, watch_view: bool = True) -> None:
         self.world = world
         self.camera = camera or world.primary_camera
+        # whether to track stand-stills with no marker in view, every step (~0.3 ms: ray
+        # tests): only a stop_in_view goal is judged on it
+        self.watch_view = watch_view
         r0 = world.truth().robots[world.controlled]
         self.path: list[tuple[float, float]] = [(r0.x, r0.y)]
         self.min_clearance = math.inf
@@ -186,8 +189,10 @@ class RunEvaluation:
         self.path.append((r.x, r.y))
         self.min_clearance = min(self.min_clearance, clearance(truth, self.world.controlled))
         self.lifted |= {name for name in truth.held.values() if name}
-        blind = not self.markers_in_view()
-        if blind and abs(r.v) < AT_REST_V and abs(r.w) < AT_REST_W:
+        if not self.watch_view:
+            return
+        at_rest = abs(r.v) < AT_REST_V and abs(r.w) < AT_REST_W
+        if at_rest and not self.markers_in_view():
             self._idle_since = step.t if math.isnan(self._idle_since) else self._idle_since
             self.idle_blind_s = max(self.idle_blind_s, step.t - self._idle_since)
         else:
