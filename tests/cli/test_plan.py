@@ -119,7 +119,7 @@ def test_no_path_exits_2_with_the_reason(
             str(out),
         ]
     )
-    assert code == 2
+    assert code == 3  # ran, no plan: not a usage error
     assert "no path from robot to target" in capsys.readouterr().out
     doc = json.loads((out / "waypoints.json").read_text())
     assert not doc["ok"] and doc["reason"].startswith("no path") and doc["waypoints"] == []

@@ -52,7 +52,7 @@ def test_pick_and_follow_that_never_grasps_reports_failure(
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert m["behaviour_success"] is True and m["success"] is False, m["reason"]
     assert m["judge"] == "no box was ever lifted"
-    assert code != 0
+    assert code == 3  # ran; the goal was not reached
     out = " ".join(capsys.readouterr().err.split())
     assert "judged on ground truth: the behaviour believed it succeeded" in out
 
@@ -64,7 +64,7 @@ def test_chase_with_a_negative_stop_margin_is_refused_before_the_run(
     it widens the stop band, so it is now a one-line error and no run directory."""
     code = main(["sim", "chase", "--no-video", "--out", str(tmp_path / "run"),
                  "-p", "stop_margin=-1"])  # fmt: skip
-    assert code != 0
+    assert code == 3  # ran; the goal was not reached
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "stop_margin" in err[0] and "widens the stop band" in err[0]
     assert not (tmp_path / "run").exists()

@@ -1,7 +1,7 @@
 """``markerservo plan``: map and plan on one overhead image (seed 002).
 
 Writes ``OUT/map.png`` and ``OUT/waypoints.json`` and prints one summary line. Exit codes:
-0 planned; 2 the image was read but no plan exists (the reason is printed and also stored
+0 planned; 3 the image was read but no plan exists (the reason is printed and also stored
 in ``waypoints.json``, its kind as ``failure``, e.g. "no_path" (``PlanFailure``), so a
 script can tell "no path" from a bad input); 1 a bad input
 (MarkerServoError, printed in one line by the root command).
@@ -28,6 +28,7 @@ import numpy as np
 import typer
 
 from markerservo.behaviors.overhead_nav import OverheadNavParams
+from markerservo.cli.exits import ExitCode
 from markerservo.errors import MarkerServoError
 from markerservo.extrinsics import read_extrinsics
 
@@ -190,7 +191,7 @@ def register(app: typer.Typer) -> None:
             typer.echo(
                 f"FAILED: {result.reason} (wrote {out / 'map.png'}, {out / 'waypoints.json'})"
             )
-            raise typer.Exit(2)
+            raise typer.Exit(ExitCode.NOT_REACHED)
         typer.echo(
             f"planned {len(result.waypoints_ground)} way points, {result.length_m:.2f} m "
             f"(wrote {out / 'map.png'}, {out / 'waypoints.json'})"

@@ -12,6 +12,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+from markerservo.cli.exits import ExitCode
 from markerservo.errors import MarkerServoError
 
 if TYPE_CHECKING:
@@ -196,7 +197,7 @@ def _make_command(behavior: str) -> Any:
         if json_out:
             typer.echo(json.dumps(m, indent=2))
         if not m.get("success"):
-            raise typer.Exit(130 if m.get("interrupted") else 2)
+            raise typer.Exit(ExitCode.INTERRUPTED if m.get("interrupted") else ExitCode.NOT_REACHED)
 
     command.__doc__ = f"Run the {behavior!r} behaviour in the simulator and write a run directory."
     return command
@@ -207,7 +208,7 @@ def _report_interrupt(out: Path) -> NoReturn:
     done = (out / "metrics.json").is_file()
     console.print(f"interrupted; run directory: {out}/" if done else
                   "interrupted before the run started: nothing written")  # fmt: skip
-    raise typer.Exit(130)
+    raise typer.Exit(ExitCode.INTERRUPTED)
 
 
 def register(sim_app: typer.Typer, root: typer.Typer) -> None:
@@ -230,4 +231,4 @@ def register(sim_app: typer.Typer, root: typer.Typer) -> None:
                         video=not no_video, view=view)  # fmt: skip
         m = run_and_report(cfg)
         if not m.get("success"):
-            raise typer.Exit(2)
+            raise typer.Exit(ExitCode.NOT_REACHED)
