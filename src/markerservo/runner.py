@@ -13,11 +13,8 @@ from __future__ import annotations
 
 import json
 import math
-import signal
-import threading
 import time
-from collections.abc import Callable, Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from markerservo import signals
 from markerservo.behaviors import Behavior, make_behavior
 from markerservo.behaviors.base import SEED_DISTANCE_TOLERANCE_M, SEED_HEADING_TOLERANCE_RAD
 from markerservo.control.limits import Limiter, RobotLimits, limits_for
@@ -300,22 +298,6 @@ def step_world(world: World, loop: ServoLoop, camera: str) -> tuple[SimObservati
     return sim, step
 
 
-@contextmanager
-def signals_held() -> Iterator[None]:
-    """Hold Ctrl-C, SIGTERM and SIGHUP while a run stops the robot and writes its report: a
-    signal that arrives meanwhile is delivered once the run directory is complete (it then
-    ends the program as it asked), never halfway through the video or metrics.json."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    held = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
-
-
 def _drive(
     world: World, loop: ServoLoop, camera: str, config: RunConfig, progress: ProgressFn | None
 ) -> str | None:
@@ -334,10 +316,13 @@ def _drive(
                 goal_since = math.nan
             # a signal lands between steps, never inside one: an observer halfway through
             # writing a video frame or an MCAP chunk would leave a broken file
-            with signals_held():
+            with signals.held():
                 sim, _ = step_world(world, loop, camera)
                 if progress is not None:
                     progress(sim.time, bhv.state)
+            # the command held signals from its start: a run directory with a first frame
+            # exists now, so an interrupt from then on (or one held since) ends it complete
+            signals.release()
     except KeyboardInterrupt as exc:
         return exc.signal_name if isinstance(exc, Interrupted) else "user"
     return None
@@ -394,11 +379,11 @@ def run(
     try:
         by = _drive(world, loop, camera, config, progress)
     except BaseException:
-        with signals_held():
+        with signals.held():
             world.step(Command.stop(loop.last_command.gripper))
             loop.close()
         raise
-    with signals_held():
+    with signals.held():
         return _finish(config, world, bhv, loop, evaluation, rec, by, wall0)
 
 

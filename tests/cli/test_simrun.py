@@ -79,22 +79,34 @@ CASES = [
 ]  # fmt: skip
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize(("sig", "delay", "record"), CASES)
-def test_any_signal_at_any_time_leaves_a_complete_run_directory(
-    tmp_path: Path, sig: signal.Signals, delay: float, record: bool
-) -> None:
-    """SIGTERM (kill), SIGHUP (a closed terminal) and SIGINT, at a random instant of the
-    run: the run ends as interrupted, metrics.json is valid, the video decodes to its
-    last frame and the MCAP recording reads back."""
+# the same, at instants counted from the process start: inside the imports, while the
+# world and its calibration are built, or at the first steps
+_rng = random.Random(13)
+EARLY = [(sig, round(_rng.uniform(0.0, 2.5), 2), rec)
+         for sig, rec in [(signal.SIGINT, False), (signal.SIGTERM, True), (signal.SIGHUP, False),
+                          (signal.SIGTERM, False)]]  # fmt: skip
+
+
+def _wait_for_signals_taken(proc: subprocess.Popen[str]) -> None:
+    """Until the entry point holds SIGINT (its bit in /proc/PID/status SigBlk): before
+    that, the interpreter itself is starting up, which no program can guard."""
+    bit = 1 << (signal.SIGINT - 1)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        status = Path(f"/proc/{proc.pid}/status").read_text()
+        blocked = int(next(ln for ln in status.splitlines() if ln.startswith("SigBlk:")).split()[1], 16)
+        if blocked & bit:
+            return
+        time.sleep(0.001)
+    raise AssertionError("the command never took its signals")
+
+
+def _check_complete(out: Path, sig: signal.Signals, bag: Path | None, images: bool = True) -> None:
+    """metrics.json valid, the video decodes to its last frame, the MCAP reads back (with
+    camera images unless the run ended before the first one arrived: camera latency)."""
     import av
     from rosbags.highlevel import AnyReader
 
-    out, bag = tmp_path / "run", tmp_path / "run.mcap"
-    proc = _start(out, *(["--record", str(bag)] if record else []))
-    stderr = _signal_while_running(proc, out, sig, delay)
-    assert proc.returncode == 130, stderr[-2000:]
-    assert "Traceback" not in stderr
     assert {p.name for p in out.iterdir()} >= FILES
     m = json.loads((out / "metrics.json").read_text())
     assert m["interrupted"] is True and m["success"] is False
@@ -103,7 +115,63 @@ def test_any_signal_at_any_time_leaves_a_complete_run_directory(
     with av.open(str(out / "video.mp4")) as video:
         frames = sum(1 for _ in video.decode(video=0))
     assert frames == m["video_frames"] > 0
-    if record:
+    if bag is not None:
         with AnyReader([bag]) as reader:
             counts = {c.topic: c.msgcount for c in reader.connections}
-        assert counts["/front/image_raw"] >= 1 and counts["/cmd_vel"] >= frames
+        assert counts["/cmd_vel"] >= frames
+        assert counts.get("/front/image_raw", 0) >= (1 if images else 0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("sig", "delay", "record"), EARLY)
+def test_a_signal_during_start_up_still_leaves_a_complete_run_directory(
+    tmp_path: Path, sig: signal.Signals, delay: float, record: bool
+) -> None:
+    """The entry point holds the signals from its first line until the run's first step:
+    an interrupt while Python imports OpenCV or the world calibrates is not a traceback
+    and not an empty directory, but a run that ends at its first step."""
+    out, bag = tmp_path / "run", tmp_path / "run.mcap"
+    proc = _start(out, *(["--record", str(bag)] if record else []))
+    try:
+        _wait_for_signals_taken(proc)
+        time.sleep(delay)  # not a timing assertion: the instant the signal arrives
+        proc.send_signal(sig)
+        stderr = proc.communicate(timeout=120)[1]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stderr[-2000:]
+    assert "Traceback" not in stderr
+    _check_complete(out, sig, bag if record else None, images=False)
+
+
+def test_ctrl_c_while_a_command_starts_is_one_quiet_exit_130(tmp_path: Path) -> None:
+    """Any command: Ctrl-C inside the imports gives exit 130 and no traceback."""
+    for delay in (0.0, 0.05, 0.3, 0.7):
+        proc = subprocess.Popen([sys.executable, "-m", "markerservo", "camera", "show",
+                                 str(tmp_path / "none.yaml")], stderr=subprocess.PIPE,
+                                text=True)  # fmt: skip
+        _wait_for_signals_taken(proc)
+        time.sleep(delay)  # the instant the signal arrives
+        proc.send_signal(signal.SIGINT)
+        stderr = proc.communicate(timeout=60)[1]
+        assert "Traceback" not in stderr
+        # it may have finished first: then it is the one-line error of the missing file
+        assert proc.returncode in (130, 1), stderr
+        assert len(stderr.strip().splitlines()) <= 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("sig", "delay", "record"), CASES)
+def test_any_signal_at_any_time_leaves_a_complete_run_directory(
+    tmp_path: Path, sig: signal.Signals, delay: float, record: bool
+) -> None:
+    """SIGTERM (kill), SIGHUP (a closed terminal) and SIGINT, at a random instant of the
+    run: the run ends as interrupted, metrics.json is valid, the video decodes to its
+    last frame and the MCAP recording reads back."""
+    out, bag = tmp_path / "run", tmp_path / "run.mcap"
+    proc = _start(out, *(["--record", str(bag)] if record else []))
+    stderr = _signal_while_running(proc, out, sig, delay)
+    assert proc.returncode == 130, stderr[-2000:]
+    assert "Traceback" not in stderr
+    _check_complete(out, sig, bag if record else None)

@@ -8,6 +8,7 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 
+from markerservo import signals
 from markerservo.cli.terminal import printable
 from markerservo.errors import MarkerServoError
 
@@ -20,6 +21,17 @@ app = typer.Typer(
 )
 
 err_console = Console(stderr=True, highlight=False, soft_wrap=True)
+
+
+# Their runs release the signals the entry point holds once the first step is done.
+_HOLD_SIGNALS = {"sim", "demo"}
+
+
+@app.callback()
+def _root(ctx: typer.Context) -> None:
+    """Marker-based visual servoing: cameras, markers, pose, behaviours, simulator."""
+    if ctx.invoked_subcommand not in _HOLD_SIGNALS:
+        signals.release()  # a Ctrl-C held since start-up ends the command now
 
 
 def _register() -> None:

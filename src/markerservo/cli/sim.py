@@ -7,6 +7,7 @@ from pathlib import Path
 
 import typer
 
+from markerservo import signals
 from markerservo.cli.terminal import printable
 
 MAX_RENDER_TIME = 3600.0  # s of simulated time (an hour): stepping there takes minutes
@@ -39,6 +40,7 @@ def render(
     ),
 ) -> None:
     """Write one frame per camera and a top view of SCENE, to check what a scene shows."""
+    signals.release()  # nothing to keep whole here: a Ctrl-C ends it at once
     import cv2
     import numpy as np
     import yaml

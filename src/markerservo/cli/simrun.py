@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+import functools
 import json
-import signal
-import threading
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, NoReturn
 
@@ -12,6 +12,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+from markerservo import signals
 from markerservo.cli.exits import ExitCode
 from markerservo.errors import MarkerServoError
 
@@ -39,25 +40,6 @@ def parse_params(items: list[str] | None) -> dict[str, Any]:
             raise MarkerServoError(f"--param takes NAME=VALUE, got {item!r}")
         out[key.strip()] = value.strip()
     return out
-
-
-def _interruptible() -> None:
-    """Ctrl-C, ``kill`` (SIGTERM) and a closed terminal (SIGHUP) all stop the robot and
-    still leave a complete run directory: SIGTERM and SIGHUP end the run as Ctrl-C does
-    (``runner.Interrupted``), and SIGINT interrupts even when the run was started with it
-    ignored (a background job of a non-interactive shell inherits SIG_IGN)."""
-    from markerservo.errors import Interrupted
-
-    if threading.current_thread() is not threading.main_thread():
-        return
-    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-
-    def interrupt(signum: int, _frame: object) -> None:
-        raise Interrupted(signal.Signals(signum).name)
-
-    for sig in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, interrupt)
 
 
 def run_and_report(cfg: RunConfig) -> dict[str, Any]:
@@ -165,7 +147,6 @@ def _make_command(behavior: str) -> Any:
             ),
         ] = "auto",
     ) -> None:
-        _interruptible()  # from the first instant, before the imports
         try:
             from markerservo.behaviors import make_behavior
             from markerservo.markers import check_backend
@@ -200,7 +181,22 @@ def _make_command(behavior: str) -> Any:
             raise typer.Exit(ExitCode.INTERRUPTED if m.get("interrupted") else ExitCode.NOT_REACHED)
 
     command.__doc__ = f"Run the {behavior!r} behaviour in the simulator and write a run directory."
-    return command
+    return _signals_held_until_running(command)
+
+
+def _signals_held_until_running(command: Callable[..., None]) -> Callable[..., None]:
+    """Ctrl-C, ``kill`` (SIGTERM) and a closed terminal (SIGHUP) all stop the robot and
+    leave a complete run directory: held from the command's start (the entry point took
+    them; taken again for ``main()`` called from code) until the runner's first step is
+    done, then delivered between steps (``markerservo.signals``)."""
+
+    @functools.wraps(command)  # typer reads the wrapped signature
+    def held(*args: Any, **kwargs: Any) -> None:
+        signals.install()
+        with signals.held():
+            command(*args, **kwargs)
+
+    return held
 
 
 def _report_interrupt(out: Path) -> NoReturn:
@@ -216,7 +212,6 @@ def register(sim_app: typer.Typer, root: typer.Typer) -> None:
     for name in DEFAULT_SCENES:
         sim_app.command(name)(_make_command(name))
 
-    @root.command("demo")
     def demo(
         no_video: Annotated[bool, typer.Option("--no-video", help="Skip video.mp4.")] = False,
         seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
@@ -231,4 +226,6 @@ def register(sim_app: typer.Typer, root: typer.Typer) -> None:
                         video=not no_video, view=view)  # fmt: skip
         m = run_and_report(cfg)
         if not m.get("success"):
-            raise typer.Exit(ExitCode.NOT_REACHED)
+            raise typer.Exit(ExitCode.INTERRUPTED if m.get("interrupted") else ExitCode.NOT_REACHED)
+
+    root.command("demo")(_signals_held_until_running(demo))
