@@ -81,6 +81,11 @@ class PlanningError(MarkerServoError):
         return type(self), (str(self), self.failure)
 
 
+class OutputError(MarkerServoError):
+    """An output could not be written: no space left on the device, no permission, a
+    read-only disk. The message names the file, what was kept and what to do."""
+
+
 class Interrupted(KeyboardInterrupt):
     """A run stopped by a signal other than Ctrl-C (the CLI turns SIGTERM and SIGHUP into
     this): it ends like Ctrl-C, with a complete run directory."""

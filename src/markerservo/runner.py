@@ -26,7 +26,7 @@ from markerservo import signals
 from markerservo.behaviors import Behavior, make_behavior
 from markerservo.behaviors.base import SEED_DISTANCE_TOLERANCE_M, SEED_HEADING_TOLERANCE_RAD
 from markerservo.control.limits import Limiter, RobotLimits, limits_for
-from markerservo.errors import Interrupted, MarkerServoError
+from markerservo.errors import Interrupted, MarkerServoError, OutputError
 from markerservo.loop import LoopStep, ServoLoop
 from markerservo.markers import Detector, check_backend
 from markerservo.messages import Command, Odometry
@@ -227,8 +227,19 @@ class _Mcap:
 
         self.mcap = McapRecorder(path)
         self.camera = camera
+        self.broken = False
 
     def on_step(self, step: LoopStep) -> None:
+        try:
+            self._write(step)
+        except OSError as exc:  # e.g. no space left: an unfinished MCAP is no MCAP
+            self.broken = True
+            self.mcap.discard()
+            raise OutputError(f"cannot write {self.mcap.path}: {exc}") from exc
+
+    def _write(self, step: LoopStep) -> None:
+        if self.broken:
+            return
         frame = f"{self.camera}_optical_frame"
         if step.image is not None:
             poses = [p.T_cam_marker for p in step.percept.poses] if step.percept else []
@@ -240,7 +251,14 @@ class _Mcap:
         )
 
     def close(self) -> None:
-        self.mcap.close()
+        if self.broken:
+            return
+        try:
+            self.mcap.close()
+        except OSError as exc:
+            self.broken = True
+            self.mcap.discard()
+            raise OutputError(f"cannot finish {self.mcap.path}: {exc}") from exc
 
 
 def odom_in_world(start: tuple[float, float, float], odom: Odometry) -> tuple[float, float, float]:
@@ -378,6 +396,9 @@ def run(
     wall0 = time.monotonic()
     try:
         by = _drive(world, loop, camera, config, progress)
+    except OutputError as exc:  # the disk filled mid-run: stop, keep what is whole, say so
+        with signals.held():
+            raise _after_output_error(exc, config, world, bhv, loop, evaluation, rec, wall0) from exc
     except BaseException:
         with signals.held():
             world.step(Command.stop(loop.last_command.gripper))
@@ -385,6 +406,23 @@ def run(
         raise
     with signals.held():
         return _finish(config, world, bhv, loop, evaluation, rec, by, wall0)
+
+
+def _after_output_error(
+    exc: OutputError, config: RunConfig, world: World, bhv: Behavior[Any], loop: ServoLoop,
+    evaluation: RunEvaluation, rec: RunRecorder | None, wall0: float,
+) -> OutputError:  # fmt: skip
+    """The run ended because an output could not be written: the robot is stopped and the
+    report written as far as it can be; the error to raise says what is kept."""
+    t = world.time
+    try:
+        result = _finish(config, world, bhv, loop, evaluation, rec, "a write error", wall0)
+    except OutputError as during_report:
+        return OutputError(f"{exc} at {t:.1f} s; the run stopped there; {during_report}")
+    kept = ", ".join(result.metrics.get("files", []))
+    where = f"; {config.out_dir}/ keeps {kept}" if config.out_dir is not None else ""
+    return OutputError(f"{exc} at {t:.1f} s; the run stopped there{where}; free some space "
+                       "or choose another place to write")  # fmt: skip
 
 
 def _finish(

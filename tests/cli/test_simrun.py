@@ -6,10 +6,13 @@ from __future__ import annotations
 
 import json
 import random
+import resource
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -175,3 +178,68 @@ def test_any_signal_at_any_time_leaves_a_complete_run_directory(
     assert proc.returncode == 130, stderr[-2000:]
     assert "Traceback" not in stderr
     _check_complete(out, sig, bag if record else None)
+
+
+@contextmanager
+def _small_disk(path: Path, size: str) -> Iterator[Callable[[], None] | None]:
+    """A tmpfs of ``size`` at ``path`` (yields None); where mounting is not allowed, the
+    same failure from a file-size limit (yields a preexec_fn): every write past it fails
+    with an OSError, as on a full disk."""
+    path.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+                             capture_output=True).returncode == 0  # fmt: skip
+    if not mounted:
+        limit = 60 * 1024  # per file: the video and the plots fail, metrics.json does not
+
+        def limit_files() -> None:
+            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG instead of a kill
+            resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+        yield limit_files
+        return
+    try:
+        yield None
+    finally:
+        subprocess.run(["umount", "-l", str(path)], check=False)
+
+
+def _valid_run_files(out: Path) -> list[str]:
+    """Every file left in the run directory is whole: JSON parses, PNGs decode, the video
+    decodes to its last frame; the names metrics.json lists are there."""
+    import av
+    import cv2
+
+    names = sorted(p.name for p in out.iterdir())
+    m = json.loads((out / "metrics.json").read_text())
+    assert set(m["files"]) == set(names), (m["files"], names)
+    for line in (out / "events.jsonl").read_text().splitlines():
+        json.loads(line)
+    for name in names:
+        if name.endswith(".png"):
+            assert cv2.imread(str(out / name)) is not None, name
+    if "video.mp4" in names:
+        with av.open(str(out / "video.mp4")) as video:
+            assert sum(1 for _ in video.decode(video=0)) == m["video_frames"] > 0
+    return names
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("size", ["120k", "400k"])  # the video fails mid-run; the plots at the end
+def test_a_full_disk_is_one_error_line_and_what_was_written_stays_valid(
+    tmp_path: Path, size: str
+) -> None:
+    disk = tmp_path / "disk"
+    with _small_disk(disk, size) as preexec:
+        out = disk / "run"
+        proc = subprocess.run(
+            [sys.executable, "-m", "markerservo", "sim", "chase", "--out", str(out),
+             "--duration", "20", "--ideal"],
+            capture_output=True, text=True, timeout=300, preexec_fn=preexec,
+        )  # fmt: skip
+        assert proc.returncode == 1, proc.stderr[-2000:]
+        assert "Traceback" not in proc.stderr
+        errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("error:")]
+        assert len(errors) == 1 and proc.stderr.rstrip().endswith(errors[0])
+        assert "could not write" in errors[0] and "each valid" in errors[0]
+        kept = _valid_run_files(out)
+        assert "metrics.json" in kept and len(kept) < len(FILES)

@@ -42,7 +42,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from markerservo.errors import MarkerServoError
+from markerservo.errors import MarkerServoError, OutputError
 from markerservo.report import plots
 from markerservo.report.data import (
     MarkerPlacement,
@@ -151,6 +151,10 @@ class RunRecorder:
             VideoWriter(self.out_dir / VIDEO, self.fps) if video else None
         )
         self._last_frame_shape: tuple[int, int] | None = None
+        self._events_bytes = 0  # of whole lines on disk
+        self._lost: set[str] = set()  # outputs given up after a write failed (disk full)
+        self._cut = False  # events.jsonl ends early (at its last whole line)
+        self._failed_early: list[tuple[str, BaseException]] = []  # during the run
         # line-buffered: every event is a complete line on disk as soon as it is written
         self._events: IO[str] | None = open(  # noqa: SIM115 - closed in close()
             self.out_dir / EVENTS, "w", encoding="utf-8", buffering=1
@@ -191,7 +195,12 @@ class RunRecorder:
         self._check_open()
         self._last_frame_shape = (int(np.shape(image_bgr)[1]), int(np.shape(image_bgr)[0]))
         if self._video is not None:
-            self._video.write(image_bgr)
+            try:
+                self._video.write(image_bgr)
+            except OutputError as exc:
+                self._drop_video()
+                self._failed_early.append((VIDEO, exc))
+                raise
 
     def sample(
         self,
@@ -245,8 +254,33 @@ class RunRecorder:
         if kind == "state" and isinstance(data.get("to"), str):
             self._last_state = data["to"]
         row = {"t": t, "kind": kind, **{k: v for k, v in data.items() if k not in ("t", "kind")}}
-        line = json.dumps(json_safe(row), allow_nan=False)
-        self._events.write(line + "\n")
+        line = json.dumps(json_safe(row), allow_nan=False) + "\n"
+        try:
+            self._events.write(line)
+        except OSError as exc:  # e.g. no space left: keep the lines that are whole
+            self._drop_events()
+            err = OutputError(f"cannot write {self.out_dir / EVENTS}: {exc}")
+            self._failed_early.append((EVENTS, err))
+            raise err from exc
+        self._events_bytes += len(line.encode("utf-8"))
+
+    def _drop_events(self) -> None:
+        """Stop writing events.jsonl after a failed write and cut it back to its last whole
+        line (truncating needs no space), so what is on disk stays valid JSON lines."""
+        events, self._events = self._events, None
+        if events is not None:
+            with contextlib.suppress(OSError):
+                events.close()  # flushing the rest may fail again
+        with contextlib.suppress(OSError):
+            os.truncate(self.out_dir / EVENTS, self._events_bytes)
+        self._cut = True
+
+    def _drop_video(self) -> None:
+        """A video that failed to write is removed, not left unplayable."""
+        video, self._video = self._video, None
+        if video is not None:
+            video.discard()
+        self._lost.add(VIDEO)
 
     def set_scene_geometry(
         self,
@@ -371,7 +405,7 @@ class RunRecorder:
             return self._metrics
         if interrupted and not reason:
             reason = INTERRUPTED_REASON
-        failures: list[tuple[str, BaseException]] = []
+        failures: list[tuple[str, BaseException]] = list(self._failed_early)
         written: list[str] = []
 
         second_ctrl_c: list[KeyboardInterrupt] = []
@@ -388,6 +422,12 @@ class RunRecorder:
                 failures.append((name, exc))
             except Exception as exc:
                 failures.append((name, exc))
+                if isinstance(exc, (OSError, OutputError)):  # half a file is no file
+                    self._lost.add(name)
+                    if name == VIDEO and self._video is not None:
+                        self._video.discard()
+                    else:
+                        _remove_file(self.out_dir / name)
 
         if self._video is not None:
             attempt(VIDEO, self._finish_video)
@@ -431,16 +471,8 @@ class RunRecorder:
                 attempt(name, partial(self._run_hook, name, hook))
         for name, img in self._images.items():
             attempt(name, partial(self._write_image, name, img))
-        self.event(
-            self._last_t,
-            "end",
-            success=bool(success),
-            reason=reason,
-            interrupted=bool(interrupted),
-        )
-        if self._events is not None:
-            self._events.close()
-            self._events = None
+        self._end_events(failures, success=bool(success), reason=reason,
+                         interrupted=bool(interrupted))  # fmt: skip
         written.append(EVENTS)
         if failures:
             m["report_errors"] = {n: f"{type(e).__name__}: {e}" for n, e in failures}
@@ -454,13 +486,12 @@ class RunRecorder:
         m["wall_time_s"] = time.monotonic() - self._t0_wall
         safe = json_safe(m)
         text = json.dumps(safe, indent=2, allow_nan=False)
-        # atomic: a reader (or a crash) never sees half a metrics.json
-        tmp = self.out_dir / f".{METRICS}.tmp"
-        tmp.write_text(text + "\n", encoding="utf-8")
-        os.replace(tmp, self.out_dir / METRICS)
+        self._write_metrics(text, failures)
         self._metrics = safe
         if second_ctrl_c:
             raise second_ctrl_c[0]
+        if self._lost or self._cut:
+            raise OutputError(self._lost_message(failures, written))
         if failures:
             name, exc = failures[0]
             if interrupted:
@@ -468,6 +499,41 @@ class RunRecorder:
             else:
                 raise exc
         return safe
+
+    def _end_events(self, failures: list[tuple[str, BaseException]], **end: Any) -> None:
+        """The closing ``end`` event, then events.jsonl closed (its failure noted)."""
+        try:
+            self.event(self._last_t, "end", **end)
+            if self._events is not None:
+                self._events.close()
+                self._events = None
+        except (OSError, OutputError) as err:
+            failures.append((EVENTS, err))
+            self._drop_events()
+
+    def _write_metrics(self, text: str, failures: list[tuple[str, BaseException]]) -> None:
+        # atomic: a reader (or a crash, or a full disk) never sees half a metrics.json
+        tmp = self.out_dir / f".{METRICS}.tmp"
+        try:
+            tmp.write_text(text + "\n", encoding="utf-8")
+            os.replace(tmp, self.out_dir / METRICS)
+        except OSError as err:
+            _remove_file(tmp)
+            failures.append((METRICS, err))
+            self._lost.add(METRICS)
+
+    def _lost_message(self, failures: list[tuple[str, BaseException]], written: list[str]) -> str:
+        """One line: what could not be written and why, what the directory keeps."""
+        why = next((e for _, e in failures if isinstance(e, (OSError, OutputError))), None)
+        cause = why.strerror if isinstance(why, OSError) and why.strerror else str(why or "")
+        if isinstance(why, OutputError) and isinstance(why.__cause__, OSError):
+            cause = why.__cause__.strerror or cause
+        lost = sorted(self._lost | ({EVENTS} if self._cut else set()))
+        kept = [n for n in [*written, METRICS] if n not in self._lost]
+        cut = f" ({EVENTS} up to its last whole line)" if self._cut else ""
+        return (f"could not write {', '.join(lost)} in {self.out_dir}/ ({cause}); it keeps "
+                f"{', '.join(kept) or 'nothing'}{cut}, each valid; free some space or choose "
+                "another --out")  # fmt: skip
 
     def _finish_video(self) -> None:
         assert self._video is not None

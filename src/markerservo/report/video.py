@@ -10,6 +10,7 @@ the whole file has arrived.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from fractions import Fraction
 from pathlib import Path
@@ -20,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from markerservo.draw import as_bgr
-from markerservo.errors import MarkerServoError
+from markerservo.errors import MarkerServoError, OutputError
 
 CODEC = "libx264"
 
@@ -133,8 +134,11 @@ class VideoWriter:
             img = np.pad(img, ((0, h % 2), (0, w % 2), (0, 0)))
         frame = self._av.VideoFrame.from_ndarray(np.ascontiguousarray(img), format="bgr24")
         frame.pts = self.frames
-        for packet in self._stream.encode(frame):
-            self._container.mux(packet)
+        try:
+            for packet in self._stream.encode(frame):
+                self._container.mux(packet)
+        except (OSError, self._av.error.FFmpegError) as exc:  # e.g. no space left
+            raise OutputError(f"cannot write video {self.path}: {exc}") from exc
         self.frames += 1
 
     def close(self) -> None:
@@ -145,10 +149,22 @@ class VideoWriter:
         if self._container is None:
             return
         try:
-            for packet in self._stream.encode(None):
-                self._container.mux(packet)
-        finally:
-            self._container.close()
+            try:
+                for packet in self._stream.encode(None):
+                    self._container.mux(packet)
+            finally:
+                self._container.close()  # +faststart rewrites the whole file here
+        except (OSError, self._av.error.FFmpegError) as exc:
+            raise OutputError(f"cannot finish video {self.path}: {exc}") from exc
+
+    def discard(self) -> None:
+        """Give up a video that cannot be finished (its file would not play): close what
+        can be closed and remove the file."""
+        self._closed = True
+        if self._container is not None:
+            with contextlib.suppress(Exception):
+                self._container.close()
+        self.path.unlink(missing_ok=True)
 
     @property
     def closed(self) -> bool:

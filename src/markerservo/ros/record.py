@@ -20,6 +20,7 @@ plain file as users expect.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import shutil
 from collections.abc import Sequence
@@ -186,6 +187,14 @@ class McapRecorder:
         inner.replace(self.path)
         shutil.rmtree(self._dir, ignore_errors=True)
         return self.path
+
+    def discard(self) -> None:
+        """Give up a recording that cannot be finished (a full disk): remove its files."""
+        self.closed = True
+        with contextlib.suppress(Exception):
+            self._writer.close()
+        shutil.rmtree(self._dir, ignore_errors=True)
+        self.path.unlink(missing_ok=True)
 
     def __enter__(self) -> McapRecorder:
         return self
