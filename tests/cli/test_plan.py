@@ -103,7 +103,7 @@ def test_plan_without_extrinsics_uses_the_floor_marker(
     assert doc["waypoints"][-1]["m"] == pytest.approx([0.0, 0.0], abs=0.01)
 
 
-def test_no_path_exits_2_with_the_reason(
+def test_no_path_exits_3_with_the_reason(
     files: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "out"
