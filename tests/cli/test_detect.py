@@ -3,6 +3,12 @@
 from __future__ import annotations
 
 import json
+import os
+import struct
+import subprocess
+import sys
+import warnings
+import zlib
 from pathlib import Path
 
 import cv2
@@ -52,7 +58,7 @@ def test_folder_sorted_by_name_broken_file_skipped(
     shots: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "det.jsonl"
-    assert main(["detect", str(shots), "--json", str(out)]) == 0
+    assert main(["detect", str(shots), "--json", str(out)]) == 1  # one input was skipped
     recs = read_jsonl(out)
     assert [Path(r["source"]).name for r in recs] == ["a.png", "b.png", "c.png"]
     assert [[d["id"] for d in r["detections"]] for r in recs] == [[], [3], [5]]
@@ -63,6 +69,8 @@ def test_folder_sorted_by_name_broken_file_skipped(
     err = capsys.readouterr().err
     assert "d.png" in err and "skipped" in err  # reported, and the run went on
     assert "3 frame(s) read, 2 with markers" in err
+    last = err.splitlines()[-1]
+    assert last.startswith("error: 1 of 4 input(s) skipped") and "d.png" in last
 
 
 def test_poses_with_camera_and_marker_size(shots: Path, camera_json: Path, tmp_path: Path) -> None:
@@ -115,7 +123,7 @@ def test_several_dictionaries_and_an_id_list(tmp_path: Path) -> None:
 
 def test_annotated_images_keep_their_names(shots: Path, tmp_path: Path) -> None:
     ann = tmp_path / "ann"
-    assert main(["detect", str(shots), "--annotate", str(ann)]) == 0
+    assert main(["detect", str(shots), "--annotate", str(ann)]) == 1  # d.png is broken
     assert sorted(p.name for p in ann.iterdir()) == ["a.png", "b.png", "c.png"]
     b = cv2.imread(str(ann / "b.png"))
     src = cv2.imread(str(shots / "b.png"))
@@ -269,3 +277,188 @@ def test_backend_is_documented_in_help(
     assert main(["detect", "--help"]) == 0
     out = " ".join(capsys.readouterr().out.split())
     assert "--backend" in out and "auto|opencv|apriltag3" in out
+
+
+# --- issue 13: one bad input does not end the batch; library noise becomes our one line ---
+
+
+def _stderr_lines(capsys: pytest.CaptureFixture[str]) -> list[str]:
+    return [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+
+
+def test_a_bad_input_is_skipped_with_a_warning_and_the_batch_goes_on(
+    shots: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = tmp_path / "bad.tiff"
+    bad.write_bytes(b"II*\x00" + bytes(range(200)))  # a TIFF signature, then nonsense
+    out = tmp_path / "d.jsonl"
+    args = ["detect", str(shots / "b.png"), str(bad), str(shots / "c.png"), "--json", str(out)]
+    assert main(args) == 1
+    assert [[d["id"] for d in r["detections"]] for r in read_jsonl(out)] == [[3], [5]]
+    lines = _stderr_lines(capsys)
+    warnings = [ln for ln in lines if ln.startswith("warning:")]
+    assert len(warnings) == 1 and warnings[0].startswith(f"warning: {bad}: ")
+    assert lines[-1].startswith("error: 1 of 3 input(s) skipped") and "bad.tiff" in lines[-1]
+    assert sum(ln.startswith("error:") for ln in lines) == 1
+
+
+@pytest.mark.parametrize(
+    ("ext", "dtype", "scale", "offset"),
+    [(".tiff", np.float32, 1 / 255, 0.0), (".tiff", np.int16, 100.0, -12000.0),
+     (".tiff", np.int16, 1.0, -1000.0), (".pfm", np.float32, 1e4, -3e5),
+     (".hdr", np.float32, 1 / 255, 0.0), (".tiff", np.float64, 1.0, 0.5)],
+)  # fmt: skip
+def test_float_and_signed_images_are_detected(
+    tmp_path: Path, ext: str, dtype: type, scale: float, offset: float
+) -> None:
+    gray = render([Placed("DICT_5X5_250", 7, 0.1, T3)]).astype(np.float64)
+    img = (gray * scale + offset).astype(dtype)  # e.g. all negative, or far beyond 0..255
+    if ext == ".hdr":  # Radiance files are colour only
+        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+    path = tmp_path / f"deep{ext}"
+    assert cv2.imwrite(str(path), img)
+    out = tmp_path / "d.jsonl"
+    assert main(["detect", str(path), "--json", str(out)]) == 0
+    assert [d["id"] for d in read_jsonl(out)[0]["detections"]] == [7]
+
+
+def test_nan_and_inf_pixels_are_detected_without_numpy_warnings(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    img = render([Placed("DICT_5X5_250", 8, 0.1, T3)]).astype(np.float32) / 255
+    img[:5] = np.nan
+    img[-5:] = np.inf
+    img[:, :5] = -np.inf
+    path = tmp_path / "hdr_merge.tiff"
+    assert cv2.imwrite(str(path), img)
+    out = tmp_path / "d.jsonl"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a RuntimeWarning from numpy fails the test
+        assert main(["detect", str(path), "--json", str(out)]) == 0
+    assert [d["id"] for d in read_jsonl(out)[0]["detections"]] == [8]
+    assert "warning" not in capsys.readouterr().err.lower()
+
+
+def test_an_annotated_copy_that_cannot_be_written_is_a_warning(
+    shots: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    ann = tmp_path / "ann"
+    (ann / "b.png").mkdir(parents=True)  # a folder where b.png's copy would go
+    out = tmp_path / "d.jsonl"
+    args = ["detect", str(shots / "b.png"), str(shots / "a.png"), "--annotate", str(ann)]
+    assert main([*args, "--json", str(out)]) == 1
+    assert len(read_jsonl(out)) == 2  # b.png's detections are reported all the same
+    assert (ann / "a.png").is_file()  # and the next input was annotated
+    lines = _stderr_lines(capsys)
+    assert any(ln.startswith("warning:") and str(ann / "b.png") in ln for ln in lines)
+    assert lines[-1].startswith("error: 1 of 2 input(s)")
+
+
+def test_outputs_that_cannot_be_created_are_one_error_before_any_work(
+    shots: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    a_file = tmp_path / "notes.txt"
+    a_file.write_text("x")
+    for opt, target, words in (("--annotate", a_file, "is a file"),
+                               ("--annotate", a_file / "a.mp4", "is a file"),
+                               ("--json", a_file / "d.jsonl", "is a file"),
+                               ("--json", tmp_path, "directory")):  # fmt: skip
+        assert main(["detect", str(shots / "b.png"), opt, str(target)]) == 1
+        (line,) = _stderr_lines(capsys)
+        assert line.startswith(f"error: {opt} {target}") and words in line, line
+
+
+def test_a_calibration_of_another_size_skips_only_those_frames(
+    shots: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    small = tmp_path / "small.png"
+    cv2.imwrite(str(small), cv2.resize(cv2.imread(str(shots / "b.png")), (320, 240)))
+    cam = tmp_path / "cam.json"
+    cam.write_text(json.dumps(test_camera().to_dict()))  # 640x480
+    out = tmp_path / "d.jsonl"
+    args = ["detect", str(small), str(shots / "b.png"), "-c", str(cam), "-s", "0.1"]
+    assert main([*args, "--json", str(out)]) == 1
+    (rec,) = read_jsonl(out)
+    assert rec["source"].endswith("b.png") and "tvec" in rec["detections"][0]
+    lines = _stderr_lines(capsys)
+    (warning,) = [ln for ln in lines if ln.startswith("warning:")]
+    assert "640x480" in warning and "320x240" in warning and "small.png" in warning
+    assert lines[-1].startswith("error: 1 of 2 input(s)")
+
+
+def _clip(path: Path, frames: int) -> None:
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (640, 480))
+    assert vw.isOpened()
+    for _ in range(frames):
+        vw.write(cv2.cvtColor(render([Placed("DICT_5X5_250", 4, 0.1, T3)]), cv2.COLOR_GRAY2BGR))
+    vw.release()
+
+
+def test_a_video_that_stops_decoding_midway_is_a_warning(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    clip = tmp_path / "clip.avi"
+    _clip(clip, 10)
+    data = clip.read_bytes()
+    clip.write_bytes(data[: len(data) // 2])  # the header still says 10 frames
+    out = tmp_path / "d.jsonl"
+    assert main(["detect", str(clip), "--json", str(out)]) == 1
+    n = len(read_jsonl(out))
+    assert 0 < n < 10
+    lines = _stderr_lines(capsys)
+    assert any(f"after {n} of the 10 frames" in ln for ln in lines if ln.startswith("warning:"))
+    assert lines[-1].startswith("error:")
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    """The command in a process of its own: what OpenCV/FFmpeg print to fd 2 shows."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("OPENCV_")}
+    return subprocess.run([sys.executable, "-m", "markerservo", *args], capture_output=True,
+                          text=True, timeout=120, env=env)  # fmt: skip
+
+
+def test_a_missing_webcam_or_a_corrupt_video_is_exactly_one_line(tmp_path: Path) -> None:
+    proc = _cli("detect", "97")
+    assert proc.returncode == 1 and proc.stdout == ""
+    assert proc.stderr.splitlines() == [
+        "error: no frame could be read from webcam 97: there is no such camera, or another "
+        "program is using it"
+    ]
+    clip = tmp_path / "clip.mp4"
+    clip.write_bytes(b"\x00\x00\x00\x18ftypmp42" + bytes(4000))  # an mp4 with no moov atom
+    proc = _cli("detect", str(clip))
+    assert proc.returncode == 1
+    (line,) = proc.stderr.splitlines()
+    assert line.startswith(f"error: no frame could be read from {clip}: it cannot be opened")
+
+
+def test_a_truncated_jpeg_is_read_as_far_as_it_goes_with_our_own_warning(tmp_path: Path) -> None:
+    img = render([Placed("DICT_5X5_250", 6, 0.1, pose_facing(0.0, -0.05, 0.6))])
+    _, buf = cv2.imencode(".jpg", img)
+    jpg = tmp_path / "cut.jpg"
+    jpg.write_bytes(buf.tobytes()[: int(len(buf) * 0.8)])  # the bottom rows are missing
+    proc = _cli("detect", str(jpg), "--json", "-")
+    assert proc.returncode == 0
+    assert [d["id"] for d in json.loads(proc.stdout)["detections"]] == [6]
+    warning, summary = proc.stderr.splitlines()
+    assert (
+        warning
+        == f"warning: {jpg}: damaged image, read as far as it goes (the file ends early, truncated)"
+    )
+    assert summary.startswith("1 frame(s) read")
+
+
+def test_a_decompression_bomb_is_refused_before_decoding(
+    shots: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    ihdr = b"IHDR" + struct.pack(">IIBBBBB", 60000, 60000, 8, 2, 0, 0, 0)
+    idat = b"IDAT" + zlib.compress(bytes(1 << 20))
+    png = b"\x89PNG\r\n\x1a\n" + b"".join(
+        struct.pack(">I", len(c) - 4) + c + struct.pack(">I", zlib.crc32(c)) for c in (ihdr, idat)
+    )
+    bomb = tmp_path / "bomb.png"
+    bomb.write_bytes(png)
+    assert main(["detect", str(shots / "b.png"), str(bomb)]) == 1
+    lines = _stderr_lines(capsys)
+    (warning,) = [ln for ln in lines if ln.startswith("warning:")]
+    assert "60000x60000" in warning and "scale it down" in warning

@@ -11,6 +11,7 @@ from rich.markup import escape
 from markerservo import signals
 from markerservo.cli.terminal import printable
 from markerservo.errors import MarkerServoError
+from markerservo.quiet import quiet_libraries
 
 app = typer.Typer(
     name="markerservo",
@@ -53,17 +54,27 @@ def _register() -> None:
 _register()
 
 
+def _error(message: str) -> None:
+    # escape: messages quote user text such as "[width, height]", which is not markup;
+    # printable: nor may the text from a file drive the terminal
+    err_console.print(f"[bold red]error:[/] {escape(printable(message))}", markup=True)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: a user error prints one line and exits 1; Ctrl-C exits 130."""
+    """Entry point: a user error (or an I/O error of the machine) prints one line and
+    exits 1; a usage error exits 2; Ctrl-C exits 130 (``cli.exits.ExitCode``)."""
+    quiet_libraries()  # our one-line messages say what OpenCV and FFmpeg would print
     try:
         app(args=argv)  # standalone: exits through SystemExit with the command's code
     except SystemExit as exc:  # returned, so main() is callable as a function too
         code = exc.code
         return code if isinstance(code, int) else (0 if code is None else 1)
     except MarkerServoError as exc:
-        # escape: messages quote user text such as "[width, height]", which is not markup;
-        # printable: nor may the text from a file drive the terminal
-        err_console.print(f"[bold red]error:[/] {escape(printable(str(exc)))}", markup=True)
+        _error(str(exc))
+        return 1
+    except OSError as exc:  # the machine, not the input: a full disk, a read-only folder
+        where = f"{exc.filename}: " if exc.filename else ""
+        _error(f"{where}{exc.strerror or exc}; check the space and permissions there")
         return 1
     except KeyboardInterrupt:
         err_console.print("interrupted")

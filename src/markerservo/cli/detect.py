@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 from collections import Counter
 from contextlib import ExitStack
@@ -16,11 +17,13 @@ import numpy as np
 import typer
 from numpy.typing import NDArray
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from markerservo.camera import CameraModel
+from markerservo.cli.terminal import printable
 from markerservo.coplanar import CoplanarConfig, resolve
-from markerservo.errors import MarkerServoError
+from markerservo.errors import DetectionError, MarkerServoError
 from markerservo.markers import (
     DEFAULT_DICTIONARY,
     Detection,
@@ -108,9 +111,10 @@ class FrameProcessor:
         h, w = frame.image.shape[:2]
         cam = self.camera
         if cam is not None and cam.width is not None and (cam.width, cam.height) != (w, h):
-            raise MarkerServoError(
-                f"camera calibration is for {cam.width}x{cam.height} but "
-                f"{frame.source} is {w}x{h}; give the calibration of this camera and resolution"
+            # documented (docs/ros.md): another size is refused, never a silently wrong pose
+            raise DetectionError(
+                f"the camera calibration is for {cam.width}x{cam.height} but the image is "
+                f"{w}x{h}; give the calibration of this camera at this resolution"
             )
         dets = self.detector.detect(frame.image, camera=cam)
         res = FrameResult(frame, dets)
@@ -146,9 +150,36 @@ def check_outputs(srcs: list[Source], json_out: str | None, annotate: str | None
             )
 
 
+# annotated copies keep the input's name when its format holds 8-bit colour; else .png
+_ANNOTATION_SUFFIXES = frozenset([".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp"])
+
+
+def _why_not(path: Path, exc: OSError) -> str:
+    """Why ``path`` cannot be created, in words: a file in the way says more than EEXIST."""
+    for p in (path, *path.parents):
+        if p.exists():
+            if not p.is_dir():
+                return "it is a file, not a folder" if p == path else f"{p} is a file"
+            break
+    return exc.strerror or str(exc)
+
+
+def _writable_dir(d: Path, option: str) -> None:
+    """Create ``d`` (and parents) or say why it cannot be (before a frame is processed)."""
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise MarkerServoError(
+            f"{option}: cannot create the folder {d} ({_why_not(d, exc)}); give another"
+        ) from exc
+    if not os.access(d, os.W_OK | os.X_OK):
+        raise MarkerServoError(f"{option}: the folder {d} is not writable; give another")
+
+
 class Annotator:
     """Annotated frames into a directory (source names kept; a name met twice gets the
-    frame's number) or into one video."""
+    frame's number) or into one video. ``write`` returns why a frame's copy could not be
+    written (None when it was): one failed copy must not end the batch."""
 
     def __init__(self, out: str, camera: CameraModel | None, fps: float) -> None:
         self.camera = camera
@@ -156,6 +187,9 @@ class Annotator:
         self.dir: Path | None = None
         p = Path(out)
         if p.suffix.lower() in VIDEO_EXTENSIONS:
+            if p.is_dir():
+                raise MarkerServoError(f"--annotate {out} is a folder; give a video file name")
+            _writable_dir(p.parent, f"--annotate {out}")
             try:
                 from markerservo.report.video import VideoWriter
             except ImportError:
@@ -168,30 +202,107 @@ class Annotator:
         else:
             self.dir = p
         if self.dir is not None:
-            self.dir.mkdir(parents=True, exist_ok=True)
+            _writable_dir(self.dir, f"--annotate {out}")
         self._names: set[str] = set()
 
-    def write(self, res: FrameResult) -> None:
+    def _name(self, frame: Frame) -> str:
+        name = frame.name
+        if Path(name).suffix.lower() not in _ANNOTATION_SUFFIXES:
+            name = Path(name).stem + ".png"  # e.g. a .pfm or .pbm cannot hold the overlay
+        if name in self._names:  # two inputs with one file name: keep both annotations
+            stem, suffix = Path(name).stem, Path(name).suffix
+            k = 2
+            while f"{stem}_{k}{suffix}" in self._names:
+                k += 1
+            name = f"{stem}_{k}{suffix}"
+        self._names.add(name)
+        return name
+
+    def write(self, res: FrameResult) -> str | None:
         img = res.annotated(self.camera)
         if self.video is not None:
-            self.video.write(img)
-        else:
-            assert self.dir is not None
-            name = res.frame.name
-            if name in self._names:  # two inputs with one file name: keep both annotations
-                stem, suffix = Path(name).stem, Path(name).suffix
-                k = 2
-                while f"{stem}_{k}{suffix}" in self._names:
-                    k += 1
-                name = f"{stem}_{k}{suffix}"
-            self._names.add(name)
-            path = self.dir / name
-            if not cv2.imwrite(str(path), img):
-                raise MarkerServoError(f"cannot write annotated image {path}")
+            try:
+                self.video.write(img)
+            except MarkerServoError as exc:
+                return str(exc)
+            return None
+        assert self.dir is not None
+        path = self.dir / self._name(res.frame)
+        try:
+            ok = cv2.imwrite(str(path), img)
+        except cv2.error:
+            ok = False
+        return None if ok else f"cannot write the annotated copy {path}"
 
     def close(self) -> None:
         if self.video is not None:
             self.video.close()
+
+
+def _where(source: str | int, index: int, per_frame: bool) -> str:
+    name = f"webcam {source}" if isinstance(source, int) else str(source)
+    return f"{name} frame {index}" if per_frame and index else name
+
+
+@dataclass
+class Problems:
+    """The inputs that were skipped (in whole or in part) or whose annotated copy failed,
+    each warned about once per reason. A run of one input that gave nothing ends with its
+    reason as the one error line, not a warning and then an error saying it again."""
+
+    console: Console
+    single: bool  # one input only: hold its warnings until a frame is processed
+    skipped_frames: int = 0
+    inputs: dict[str, None] = field(default_factory=dict)  # an ordered set
+    pending: list[tuple[str, bool]] = field(default_factory=list)  # (line, frame unread)
+    _said: set[tuple[str, str]] = field(default_factory=set)
+
+    def warn(
+        self,
+        where: str,
+        reason: str,
+        *,
+        source: str | int,
+        count: bool = True,
+        unread: bool = False,
+    ) -> None:
+        name = f"webcam {source}" if isinstance(source, int) else str(source)
+        if count:
+            self.inputs[name] = None
+        if (name, reason) in self._said:
+            return  # e.g. every frame of a video of another size than the calibration
+        self._said.add((name, reason))
+        line = f"{where}: {reason}"
+        if self.single:
+            self.pending.append((line, unread))
+        else:
+            self.console.print(f"[yellow]warning:[/] {escape(printable(line))}")
+
+    def flush(self) -> None:
+        for line, _ in self.pending:
+            self.console.print(f"[yellow]warning:[/] {escape(printable(line))}")
+        self.pending.clear()
+        self.single = False
+
+    def final_error(self, frames: int, n_inputs: int) -> MarkerServoError | None:
+        """The one error line the run ends with, if it must end with one."""
+        if frames == 0:
+            if len(self.pending) == 1:
+                line, unread = self.pending[0]
+                return MarkerServoError(f"no frame could be read from {line}" if unread else line)
+            self.flush()
+            return MarkerServoError(
+                f"no frame could be used from any of the {n_inputs} input(s); "
+                "see the warnings above"
+            )
+        if not self.inputs:
+            return None
+        names = list(self.inputs)
+        shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+        return MarkerServoError(
+            f"{len(names)} of {n_inputs} input(s) skipped in whole or in part ({shown}); "
+            "see the warnings above"
+        )
 
 
 def _summary(frames: int, with_dets: int, skipped: int, ids: Counter[tuple[str, int]]) -> None:
@@ -293,15 +404,16 @@ def detect_command(
         total = None  # the cap makes the count a guess; show a spinner-less bar instead
     fps = next((f for s in srcs if s.kind != "image" and (f := s.fps)), None) or 5.0
 
-    frames = with_dets = skipped = 0
+    frames = with_dets = 0
     ids_seen: Counter[tuple[str, int]] = Counter()
+    problems = Problems(err, single=len(srcs) == 1)
+    interrupted = False
     with ExitStack() as stack:
         out: IO[str] | None = None
         if to_stdout:
             out = sys.stdout
         elif json_out:
-            Path(json_out).parent.mkdir(parents=True, exist_ok=True)
-            out = stack.enter_context(open(json_out, "w", encoding="utf-8"))
+            out = stack.enter_context(_open_json(json_out))
         annotator = Annotator(annotate, cam, fps) if annotate else None
         if annotator is not None:
             stack.callback(annotator.close)
@@ -321,26 +433,37 @@ def detect_command(
             disable=not err.is_terminal or (total is not None and total < PROGRESS_MIN_FRAMES),
         )
         stack.enter_context(progress)
+        problems.console = progress.console
         task = progress.add_task("detect", total=total)
         try:
             for item in iter_frames(srcs, max_frames):
                 progress.advance(task)
                 if isinstance(item, Unreadable):
-                    skipped += 1
-                    where = f"{item.source}" + (f" frame {item.index}" if item.index else "")
-                    progress.console.print(f"[yellow]warning:[/] skipped {where}: {item.reason}")
+                    problems.skipped_frames += 1
+                    problems.warn(_where(item.source, item.index, True), item.reason,
+                                  source=item.source, unread=True)  # fmt: skip
                     continue
-                res = process(item)
+                try:
+                    res = process(item)
+                except MarkerServoError as exc:  # this frame only: a size, a bad image
+                    problems.skipped_frames += 1
+                    problems.warn(_where(item.source, item.index, False), str(exc),
+                                  source=item.source)  # fmt: skip
+                    continue
+                problems.flush()
+                if item.warning:
+                    problems.warn(_where(item.source, item.index, True), item.warning,
+                                  source=item.source, count=False)  # fmt: skip
                 frames += 1
                 if res.detections:
                     with_dets += 1
                 ids_seen.update({(d.dictionary, d.id) for d in res.detections})
                 if out is not None:
-                    out.write(json.dumps(res.record()) + "\n")
-                    if to_stdout:
-                        out.flush()
-                if annotator is not None:
-                    annotator.write(res)
+                    _write_json(out, json_out or "-", json.dumps(res.record()) + "\n")
+                if annotator is not None and (why := annotator.write(res)):
+                    problems.warn(_where(item.source, item.index, True),
+                                  f"{why}; its detections are still reported",
+                                  source=item.source)  # fmt: skip
                 if live is not None:
                     nearest = min(res.poses.values(), key=lambda p: p.distance, default=None)
                     live.update(
@@ -352,9 +475,32 @@ def detect_command(
                     )
         except KeyboardInterrupt:
             err.print("interrupted; finishing the outputs")
-    _summary(frames, with_dets, skipped, ids_seen)
-    if frames == 0:
-        raise MarkerServoError("no frame could be read from " + ", ".join(sources))
+            interrupted = True
+    failure = None if interrupted else problems.final_error(frames, len(srcs))
+    if frames:
+        _summary(frames, with_dets, problems.skipped_frames, ids_seen)
+    if failure is not None:
+        raise failure
+
+
+def _open_json(path: str) -> IO[str]:
+    try:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        return open(path, "w", encoding="utf-8")
+    except OSError as exc:
+        raise MarkerServoError(
+            f"--json {path}: cannot write it ({_why_not(Path(path), exc)}); "
+            "give a writable file or -"
+        ) from exc
+
+
+def _write_json(out: IO[str], name: str, line: str) -> None:
+    try:
+        out.write(line)
+        if name == "-":
+            out.flush()  # a pipe reader sees each frame as it is done
+    except OSError as exc:  # disk full, pipe closed: nothing more can be reported
+        raise MarkerServoError(f"--json {name}: cannot write it ({exc.strerror or exc})") from exc
 
 
 def register(app: typer.Typer) -> None:
