@@ -45,7 +45,23 @@ class SceneError(MarkerServoError):
 
 
 class ParameterError(MarkerServoError):
-    """A behaviour parameter is unknown or has a value of the wrong kind."""
+    """A behaviour parameter is unknown or has a value of the wrong kind.
+
+    When the message is about one parameter's value, ``name`` is that parameter, ``need``
+    what it must be ("must be a number > 0 (m/s)") and ``example`` a value it takes
+    ("0.22", "" when there is none): the CLI words its line with them as ``-p NAME=...``.
+    """
+
+    def __init__(
+        self, message: str, name: str | None = None, need: str = "", example: str = ""
+    ) -> None:
+        super().__init__(message)
+        self.name = name
+        self.need = need
+        self.example = example
+
+    def __reduce__(self) -> tuple[type, tuple[str, str | None, str, str]]:
+        return type(self), (str(self), self.name, self.need, self.example)
 
 
 class DetectionError(MarkerServoError):

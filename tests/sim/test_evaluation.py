@@ -64,7 +64,7 @@ def test_chase_with_a_negative_stop_margin_is_refused_before_the_run(
     it widens the stop band, so it is now a one-line error and no run directory."""
     code = main(["sim", "chase", "--no-video", "--out", str(tmp_path / "run"),
                  "-p", "stop_margin=-1"])  # fmt: skip
-    assert code == 3  # ran; the goal was not reached
+    assert code == 1  # a bad parameter: refused before the run
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "stop_margin" in err[0] and "widens the stop band" in err[0]
     assert not (tmp_path / "run").exists()

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import types
+import numbers
+import re
 import typing
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -21,6 +22,7 @@ from numpy.typing import NDArray
 from markerservo.camera import CameraModel
 from markerservo.errors import MarkerServoError, ParameterError
 from markerservo.messages import Command, MarkerObservation, Observation
+from markerservo.robots import ROBOTS
 
 P = TypeVar("P")
 NAN = math.nan
@@ -98,44 +100,6 @@ def select_target(
     return min(cands, key=lambda m: m.distance) if cands else None
 
 
-def _coerce(name: str, value: Any, default: Any, hint: Any) -> Any:
-    """Turn CLI-ish values ('0.3', 1, 'true', 'none') into the type of the field."""
-    try:
-        if isinstance(value, str) and value.strip().lower() in ("none", "null", ""):
-            args = typing.get_args(hint)
-            if type(None) in args or default is None:
-                return None
-        tuple_hint = any(typing.get_origin(a) is tuple for a in (hint, *typing.get_args(hint)))
-        if (isinstance(default, tuple) or tuple_hint) and not isinstance(value, tuple):
-            if isinstance(value, str):
-                value = [v for v in value.replace(";", ",").split(",") if v.strip()]
-            elem = type(default[0]) if isinstance(default, tuple) and default else float
-            return tuple(elem(v) for v in value)
-        if isinstance(default, bool) or hint is bool:
-            if isinstance(value, str):
-                low = value.strip().lower()
-                if low not in ("true", "false", "1", "0", "yes", "no"):
-                    raise ValueError(value)
-                return low in ("true", "1", "yes")
-            return bool(value)
-        if isinstance(default, float) or hint is float:
-            out = float(value)
-            if math.isnan(out):
-                raise ValueError(value)
-            return out
-        is_int = isinstance(default, int) or hint is int or int in typing.get_args(hint)
-        if is_int and not isinstance(value, bool):
-            if isinstance(value, float) and not value.is_integer():
-                raise ValueError(value)
-            return int(value)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(f"parameter {name}: cannot use {value!r}") from exc
-    return value
-
-
-MAX_STALE_TIME_S = 1.0  # repeating a command longer than this without a frame is driving blind
-
-
 def stop_and_look(time_in_state: float, rate: float, turn_s: float, look_s: float) -> float:
     """The yaw rate of a search that turns ``turn_s`` at ``rate`` then holds still
     ``look_s`` (0: turn all the time). Why: a camera turning at 0.5 rad/s smears a marker
@@ -160,35 +124,276 @@ def check_search(owner: str, rate: float, turn_s: float, look_s: float) -> None:
         )
 
 
-def check_common(owner: str, max_stale_time: float, *ids: int | None) -> None:
-    """Checks every behaviour's parameters share: the stale-frame time and marker ids."""
-    if not (math.isfinite(max_stale_time) and 0 <= max_stale_time <= MAX_STALE_TIME_S):
-        raise ParameterError(
-            f"{owner}: max_stale_time must be between 0 and {MAX_STALE_TIME_S:g} s (how long "
-            f"the last command is repeated without a new frame), got {max_stale_time!r}"
+# -- parameters: one check, driven by each field's type and ``param`` metadata ---------------
+
+MAX_STALE_TIME_S = 1.0  # repeating a command longer than this without a frame is driving blind
+# No robot this runs on is faster (markerservo.robots: the RoboMaster EP's firmware, 3.5 m/s
+# and 600 deg/s); a larger speed bound is a typo, not a setting.
+V_MAX_ANY = max(r.firmware.v_max for r in ROBOTS.values())
+W_MAX_ANY = max(r.firmware.w_max for r in ROBOTS.values())
+# A P gain k on a loop closed every T s overshoots for k T > 1 and diverges for k T > 2: at
+# a 10 Hz camera no gain reaches 20 1/s usefully.
+GAIN_MAX = 20.0
+# A search that holds still longer than this between turns no longer searches (100 frames
+# of a 10 Hz camera, all of the same view).
+SEARCH_LOOK_MAX_S = 10.0
+
+_CHECK = "markerservo.param"
+_TRUE = frozenset({"true", "yes", "on", "1"})
+_FALSE = frozenset({"false", "no", "off", "0"})
+# plain decimal notation only: float() would also take '1_000' and non-ASCII digits
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|[+-]?(nan|inf|infinity)", re.I | re.A)
+_INTEGER = re.compile(r"[+-]?\d+", re.A)
+
+
+@dataclass(frozen=True)
+class Check:
+    """What a parameter needs beyond its type, kept in its field's metadata by ``param``:
+    bounds (a tuple's apply to each element), the unit and why the bound is there (both
+    shown in the message), whether it is a marker id (0 to the largest dictionary's size),
+    and an example value for the message when the default is none."""
+
+    ge: float | None = None
+    gt: float | None = None
+    le: float | None = None
+    lt: float | None = None
+    unit: str = ""
+    why: str = ""
+    marker_id: bool = False
+    example: str = ""
+
+
+# every behaviour's max_stale_time: param(0.5, **STALE_TIME)
+STALE_TIME: dict[str, Any] = {
+    "ge": 0, "le": MAX_STALE_TIME_S, "unit": "s",
+    "why": "how long the last command is repeated without a new frame",
+}  # fmt: skip
+
+
+def param(default: Any, **check: Any) -> Any:
+    """A parameter field with its bounds, e.g. ``k_lin: float = param(0.5, gt=0, unit="1/s")``
+    (keywords: those of ``Check``)."""
+    return dataclasses.field(default=default, metadata={_CHECK: Check(**check)})
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """A field's type as the check sees it: ``kind`` bool/int/float/str (of the elements for
+    a tuple; "other": not checked), ``length`` None for a scalar, -1 for a tuple of any
+    length >= 1, else the tuple's length; ``optional``: None is allowed."""
+
+    kind: str
+    length: int | None
+    optional: bool
+    check: Check
+
+
+_KINDS: dict[Any, str] = {bool: "bool", int: "int", float: "float", str: "str"}
+
+
+def _spec(hint: Any, check: Check) -> ParamSpec:
+    args = typing.get_args(hint)
+    optional = type(None) in args
+    if optional:
+        rest = [a for a in args if a is not type(None)]
+        hint = rest[0] if len(rest) == 1 else object
+    if typing.get_origin(hint) is tuple:
+        targs = typing.get_args(hint)
+        variable = len(targs) == 2 and targs[1] is Ellipsis
+        elems = {targs[0]} if variable else set(targs)
+        kind = _KINDS.get(next(iter(elems)), "other") if len(elems) == 1 else "other"
+        return ParamSpec(kind, -1 if variable else len(targs), optional, check)
+    return ParamSpec(_KINDS.get(hint, "other"), None, optional, check)
+
+
+_SPECS: dict[type[Any], dict[str, ParamSpec]] = {}
+
+
+def param_specs(cls: type[Any]) -> dict[str, ParamSpec]:
+    """Each parameter field of the dataclass ``cls`` by name (read once per class)."""
+    if cls not in _SPECS:
+        hints = typing.get_type_hints(cls)
+        _SPECS[cls] = {
+            f.name: _spec(hints.get(f.name, object), f.metadata.get(_CHECK, Check()))
+            for f in dataclasses.fields(cls)
+        }
+    return _SPECS[cls]
+
+
+def _bounds(c: Check) -> tuple[float | None, float | None]:
+    if c.marker_id:
+        from markerservo.markers import max_marker_ids  # cv2's dictionaries, on first use
+
+        return 0, max_marker_ids() - 1
+    return (c.ge if c.ge is not None else c.gt), (c.le if c.le is not None else c.lt)
+
+
+def _in_bounds(c: Check, v: float) -> bool:
+    lo, hi = _bounds(c)
+    return not (
+        (lo is not None and (v < lo or (c.gt is not None and v <= c.gt)))
+        or (hi is not None and (v > hi or (c.lt is not None and v >= c.lt)))
+    )
+
+
+def _need(spec: ParamSpec) -> str:
+    """'must be a number > 0 and <= 0.05 (m; why)' for the message."""
+    c = spec.check
+    lo, hi = _bounds(c)
+    if c.marker_id:
+        what, bounds = "a marker id", f"from 0 to {hi:g}"
+    else:
+        what = {"bool": "true or false", "int": "an integer", "str": "text"}.get(
+            spec.kind, "a number" if hi is not None else "a finite number"
         )
-    for i in ids:
-        if i is not None and not (isinstance(i, int) and i >= 0):
-            raise ParameterError(f"{owner}: marker ids must be integers >= 0, got {i!r}")
+        parts = [f"{op} {v:g}" for op, v in
+                 ((">=", c.ge), (">", c.gt), ("<=", c.le), ("<", c.lt)) if v is not None]  # fmt: skip
+        bounds = (
+            f"between {lo:g} and {hi:g}"
+            if c.ge is not None and c.le is not None
+            else (" and ".join(parts))
+        )
+    if spec.length is not None:
+        count = "one or more" if spec.length < 0 else str(spec.length)
+        noun = {"int": "marker ids" if c.marker_id else "integers", "bool": "true/false values",
+                "str": "texts"}.get(spec.kind, "numbers")  # fmt: skip
+        what = f"{count} {noun} separated by commas" + (f", each {bounds}" if bounds else "")
+    elif bounds:
+        what += f" {bounds}"
+    notes = "; ".join(n for n in (c.unit, c.why) if n)
+    return (
+        f"must be {what}" + (f" ({notes})" if notes else "") + (" or none" if spec.optional else "")
+    )
+
+
+def _written(value: Any) -> str:
+    """A value as it is written after ``-p NAME=``."""
+    if isinstance(value, tuple):
+        return ",".join(_written(v) for v in value)
+    if isinstance(value, bool):
+        return str(value).lower()
+    return "none" if value is None else str(value)
+
+
+def _fail(owner: str, cls: type[Any], name: str, value: Any) -> typing.NoReturn:
+    spec = param_specs(cls)[name]
+    default = next(f.default for f in dataclasses.fields(cls) if f.name == name)
+    missing = default is None or default is dataclasses.MISSING
+    example = spec.check.example or ("" if missing else _written(default))
+    need = _need(spec)
+    eg = f", e.g. {name}={example}" if example else ""
+    got = repr(value) if len(repr(value)) <= 60 else repr(value)[:50] + "..."  # one line
+    raise ParameterError(f"{owner}: {name} {need}{eg}; got {got}", name, need, example)
+
+
+def _scalar_ok(spec: ParamSpec, v: Any) -> bool:
+    if spec.kind == "bool":
+        return isinstance(v, bool)
+    if spec.kind == "str":
+        return isinstance(v, str)
+    if spec.kind == "other":
+        return True
+    if isinstance(v, bool) or not isinstance(
+        v, numbers.Integral if spec.kind == "int" else numbers.Real
+    ):
+        return False
+    try:
+        f = float(v)  # an int too large for a float is no coordinate, gain or id
+    except OverflowError:
+        return False
+    return math.isfinite(f) and _in_bounds(spec.check, f)
+
+
+def check_value(owner: str, cls: type[Any], name: str, value: Any) -> None:
+    """``value`` is of parameter ``name``'s type (a tuple of its length), finite and within
+    its bounds; else a ParameterError naming it and what it needs."""
+    spec = param_specs(cls)[name]
+    if value is None:
+        ok = spec.optional or spec.kind == "other"
+    elif spec.length is None:
+        ok = _scalar_ok(spec, value)
+    else:
+        ok = (
+            isinstance(value, tuple)
+            and len(value) >= 1
+            and spec.length in (-1, len(value))
+            and all(_scalar_ok(spec, v) for v in value)
+        )
+    if not ok:
+        _fail(owner, cls, name, value)
+
+
+def check_fields(params: Any, owner: str) -> None:
+    """Every field of the parameter dataclass ``params`` passes ``check_value``; a
+    ``__post_init__`` calls it before its checks across fields."""
+    for name in param_specs(type(params)):
+        check_value(owner, type(params), name, getattr(params, name))
+
+
+def _scalar(kind: str, v: Any) -> Any:
+    """One CLI or ROS value as ``kind`` (raises ValueError, TypeError or OverflowError)."""
+    if isinstance(v, str) and kind != "str":
+        text = v.strip()
+        if kind == "bool":
+            if text.lower() not in _TRUE | _FALSE:
+                raise ValueError(v)
+            return text.lower() in _TRUE
+        if not (_INTEGER if kind == "int" else _NUMBER).fullmatch(text):
+            raise ValueError(v)
+        return int(text) if kind == "int" else float(text)
+    if kind == "bool" and not isinstance(v, bool) and v in (0, 1):
+        return bool(v)  # a ROS integer parameter given for a flag
+    if kind == "int" and isinstance(v, float) and v.is_integer():
+        return int(v)
+    if kind == "float" and isinstance(v, numbers.Real) and not isinstance(v, bool):
+        return float(v)
+    return v
+
+
+def coerce_value(owner: str, cls: type[Any], name: str, value: Any) -> Any:
+    """A CLI string ('0.3', 'true', '1,2,3', 'none') or a ROS value (1 for a float, a list
+    for a tuple) as parameter ``name``'s type, checked by ``check_value``."""
+    spec = param_specs(cls)[name]
+    try:
+        if (
+            isinstance(value, str)
+            and spec.optional
+            and value.strip().lower() in ("none", "null", "")
+        ):
+            out: Any = None
+        elif spec.length is not None and isinstance(value, str):
+            inner = value.strip()
+            if inner[:1] + inner[-1:] in ("()", "[]"):
+                inner = inner[1:-1]
+            items = re.split(r"[,;]", inner) if inner.strip() else []
+            out = tuple(_scalar(spec.kind, p) for p in items)
+        elif spec.length is not None and isinstance(value, list | tuple):
+            out = tuple(_scalar(spec.kind, p) for p in value)
+        else:
+            out = _scalar(spec.kind, value)
+    except (TypeError, ValueError, OverflowError):
+        _fail(owner, cls, name, value)
+    try:
+        check_value(owner, cls, name, out)
+    except ParameterError:
+        _fail(owner, cls, name, value)  # the message quotes what the user wrote
+    return out
 
 
 def build_params(cls: type[P], params: P | None, overrides: dict[str, Any], owner: str) -> P:
-    """``params`` (or the defaults) with ``overrides`` applied; unknown names are an error."""
+    """``params`` (or the defaults) with ``overrides`` applied, each coerced to its field's
+    type and checked (``coerce_value``); unknown names are an error."""
     base = params if params is not None else cls()
     if not overrides:
         return base
-    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(overrides) - set(fields))
+    specs = param_specs(cls)
+    unknown = sorted(set(overrides) - set(specs))
     if unknown:
         raise ParameterError(
             f"behaviour {owner!r} has no parameter(s) {', '.join(unknown)}; "
-            f"valid: {', '.join(sorted(fields))}"
+            f"valid: {', '.join(sorted(specs))}"
         )
-    hints = typing.get_type_hints(cls)
-    values = {
-        k: _coerce(k, v, getattr(base, k), hints.get(k, types.NoneType))
-        for k, v in overrides.items()
-    }
+    values = {k: coerce_value(owner, cls, k, v) for k, v in overrides.items()}
     return dataclasses.replace(base, **values)  # type: ignore[type-var]
 
 

@@ -14,12 +14,18 @@ import math
 from dataclasses import dataclass
 
 from markerservo.behaviors.base import (
+    GAIN_MAX,
     NAN,
+    SEARCH_LOOK_MAX_S,
     SEED_DISTANCE_TOLERANCE_M,
+    STALE_TIME,
+    V_MAX_ANY,
+    W_MAX_ANY,
     Behavior,
     Goal,
-    check_common,
+    check_fields,
     check_search,
+    param,
     select_target,
     stop_and_look,
 )
@@ -50,49 +56,46 @@ class ChaseBehaviorParams:
     final errors of 3.4-4.2 cm, within a millimetre or so of failing; 2 cm leaves 2.6-2.9.
     """
 
-    k_lin: float = ChaseParams.k_lin
-    k_ang: float = ChaseParams.k_ang
-    d_desired: float = ChaseParams.d_desired
-    v_max: float = ChaseParams.v_max
-    w_max: float = ChaseParams.w_max
-    stop_distance: float = ChaseParams.stop_distance
-    stop_angle: float = ChaseParams.stop_angle
-    search_w: float = 0.5
-    search_turn_s: float = 0.5
-    search_look_s: float = 0.3
-    lost_timeout: float = 1.0
-    resume_distance: float = 0.075
-    resume_angle: float = math.radians(15.0)
-    stop_margin: float = 0.02
-    stop_angle_margin: float = math.radians(2.0)
-    target_id: int | None = None
+    k_lin: float = param(ChaseParams.k_lin, gt=0, lt=GAIN_MAX, unit="1/s")
+    k_ang: float = param(ChaseParams.k_ang, gt=0, lt=GAIN_MAX, unit="1/s")
+    # farther than 10 m no marker of the seeds is decoded (0.15 m is ~8 px through the
+    # TurtleBot3's 62 deg 640 px camera)
+    d_desired: float = param(ChaseParams.d_desired, gt=0, le=10.0, unit="m")
+    v_max: float = param(ChaseParams.v_max, gt=0, le=V_MAX_ANY, unit="m/s")
+    w_max: float = param(ChaseParams.w_max, gt=0, le=W_MAX_ANY, unit="rad/s")
+    # seed 000's band is 5 cm / 10 deg: a wider stop band would stop outside the goal the
+    # run is judged by
+    stop_distance: float = param(
+        ChaseParams.stop_distance, gt=0, le=SEED_DISTANCE_TOLERANCE_M, unit="m",
+        why="within seed 000's band",
+    )  # fmt: skip
+    stop_angle: float = param(
+        ChaseParams.stop_angle, gt=0, le=SEED_ANGLE, unit="rad", why="within seed 000's band"
+    )
+    search_w: float = param(0.5, ge=-W_MAX_ANY, le=W_MAX_ANY, unit="rad/s, not 0")
+    search_turn_s: float = param(0.5, gt=0, unit="s")
+    search_look_s: float = param(0.3, ge=0, le=SEARCH_LOOK_MAX_S, unit="s")
+    lost_timeout: float = param(1.0, ge=0, unit="s")
+    resume_distance: float = param(0.075, ge=0, unit="m")
+    resume_angle: float = param(math.radians(15.0), ge=0, le=math.pi, unit="rad")
+    stop_margin: float = param(0.02, ge=0, unit="m", why="a negative one widens the stop band")
+    stop_angle_margin: float = param(math.radians(2.0), ge=0, unit="rad")
+    target_id: int | None = param(None, marker_id=True, example="0")
     finish_on_goal: bool = False
-    max_stale_time: float = 0.5
+    max_stale_time: float = param(0.5, **STALE_TIME)
 
     def __post_init__(self) -> None:
+        check_fields(self, "chase")
         self.chase  # noqa: B018 -- validates the law's numbers
         check_search("chase", self.search_w, self.search_turn_s, self.search_look_s)
-        if not (self.lost_timeout >= 0 and self.max_stale_time >= 0):
-            raise ParameterError("chase: lost_timeout and max_stale_time must be >= 0 s")
-        # seed 000's band is 5 cm / 10 deg: a wider stop band, or a margin that widens it,
-        # would stop outside the goal the run is judged by
-        if self.stop_distance > SEED_DISTANCE_TOLERANCE_M or self.stop_angle > SEED_ANGLE:
-            raise ParameterError(
-                "chase: stop_distance and stop_angle must be within seed 000's band "
-                f"(<= {SEED_DISTANCE_TOLERANCE_M} m, <= {math.degrees(SEED_ANGLE):g} deg)"
-            )
         if self.resume_distance < self.stop_distance or self.resume_angle < self.stop_angle:
             raise ParameterError("chase: resume thresholds must be >= the stop thresholds")
-        check_common("chase", self.max_stale_time, self.target_id)
-        for name in ("k_lin", "k_ang", "v_max", "w_max", "stop_distance", "stop_angle"):
-            if not getattr(self, name) > 0:
-                raise ParameterError(f"chase: {name} must be > 0, got {getattr(self, name)!r}")
-        if not (0 <= self.stop_margin < self.stop_distance):
+        if not self.stop_margin < self.stop_distance:
             raise ParameterError(
                 f"chase: stop_margin must be >= 0 and < stop_distance ({self.stop_distance} m), "
                 f"got {self.stop_margin!r}: a negative margin widens the stop band"
             )
-        if not (0 <= self.stop_angle_margin < self.stop_angle):
+        if not self.stop_angle_margin < self.stop_angle:
             raise ParameterError(
                 "chase: stop_angle_margin must be >= 0 and < stop_angle (rad), "
                 f"got {self.stop_angle_margin!r}"

@@ -54,13 +54,24 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from markerservo.behaviors.base import NAN, Behavior, Contract, Goal, check_common
+from markerservo.behaviors.base import (
+    GAIN_MAX,
+    NAN,
+    STALE_TIME,
+    V_MAX_ANY,
+    W_MAX_ANY,
+    Behavior,
+    Contract,
+    Goal,
+    check_fields,
+    param,
+)
 from markerservo.camera import CameraModel
 from markerservo.control.waypoint import DONE as WP_DONE
 from markerservo.control.waypoint import PARK as WP_PARK
 from markerservo.control.waypoint import WaypointFollower, WaypointParams
 from markerservo.errors import MarkerServoError, ParameterError, PlanFailure
-from markerservo.markers import Detection, Detector, default_parameters
+from markerservo.markers import Detection, Detector, default_parameters, dictionary_size
 from markerservo.messages import Command, Observation
 from markerservo.planning import (
     RED,
@@ -74,6 +85,7 @@ from markerservo.planning import (
     line_of_sight,
     plan_path,
 )
+from markerservo.planning.grid import FINE_RESOLUTION_M
 from markerservo.pose import wrap_angle
 from markerservo.robots import ROBOTS
 
@@ -86,6 +98,12 @@ _BURGER_MARKER = _BURGER.marker_mount()
 # Seed 002's parking acceptance: "until the error goes lower than 5 degrees".
 SEED_PARK_TOLERANCE = math.radians(5.0)
 SEED_REACH_TOLERANCE = 0.05  # seed 002: the robot within 5 cm of the target
+# Floor cells are pooled from a 1 cm raster; finer cells only multiply the grid (and A*'s
+# time) without seeing more.
+FINE_CELL_M = FINE_RESOLUTION_M
+# The arena bounds: an overhead camera ~2 m up sees a few metres; the raster over 10 x 10 m
+# is already 1000 x 1000.
+BOUNDS_MAX_M = 5.0
 # Plan failures that may clear up on a later frame (markers hidden for a moment).
 _WAIT_FAILURES = frozenset(
     {PlanFailure.ROBOT_NOT_SEEN, PlanFailure.TARGET_NOT_SEEN, PlanFailure.NO_FLOOR}
@@ -109,70 +127,57 @@ class OverheadNavParams:
     Re-planning and failures: see the module docstring (seconds, metres, cells).
     """
 
-    robot_id: int = 0
-    target_id: int = 1
-    marker_size: float = 0.15
+    robot_id: int = param(0, marker_id=True)
+    target_id: int = param(1, marker_id=True)
+    marker_size: float = param(0.15, gt=0, le=2.0, unit="m, the printed edge")
     dictionary: str = "DICT_5X5_250"
     refine_edges: bool = True  # edge-fitted corners: heading bias ~1.2 -> ~0.5 deg
-    cell_m: float = 0.025
-    cell_px: int = 40
-    robot_radius: float = _BURGER.footprint.radius
-    margin: float = 0.05
-    robot_marker_height: float = _BURGER_MARKER.height
-    robot_marker_offset: tuple[float, float] = _BURGER_MARKER.offset
-    target_marker_height: float = 0.0
-    bounds: tuple[float, float, float, float] | None = (-1.0, -0.75, 1.0, 0.75)
+    # 0: the seed's cell_px image cells; else at least the 1 cm raster the cells pool
+    cell_m: float = param(0.025, ge=0, le=0.5, unit="m, 0 or >= 0.01")
+    cell_px: int = param(40, ge=1, le=10_000, unit="pixels")
+    robot_radius: float = param(_BURGER.footprint.radius, ge=0, le=1.0, unit="m")
+    margin: float = param(0.05, ge=0, le=1.0, unit="m")
+    robot_marker_height: float = param(_BURGER_MARKER.height, ge=0, le=1.0, unit="m")
+    robot_marker_offset: tuple[float, float] = param(
+        _BURGER_MARKER.offset, ge=-1.0, le=1.0, unit="x,y in m, in base_link"
+    )
+    target_marker_height: float = param(0.0, ge=0, le=1.0, unit="m")
+    bounds: tuple[float, float, float, float] | None = param(
+        (-1.0, -0.75, 1.0, 0.75), ge=-BOUNDS_MAX_M, le=BOUNDS_MAX_M, unit="x0,y0,x1,y1 in m"
+    )
     hsv: str = ""
-    k_alpha: float = 1.0
-    k_p: float = 0.8
-    align_tolerance: float = math.radians(5.0)
-    realign_threshold: float = math.radians(15.0)
-    reach_tolerance: float = 0.03
-    park_tolerance: float = math.radians(2.0)
-    v_max: float = _BURGER.limits.v_max
-    w_max: float = _BURGER.limits.w_max
-    corridor_m: float = 0.03
-    obstacle_check_s: float = 1.0
-    obstacle_change_cells: int = 3
-    visibility_timeout: float = 2.0
-    target_refresh_m: float = 0.35  # re-measure the target on a re-plan only from farther
-    max_replans: int = 40
-    max_stale_time: float = 0.2
+    k_alpha: float = param(1.0, gt=0, lt=GAIN_MAX, unit="1/s")
+    k_p: float = param(0.8, gt=0, lt=GAIN_MAX, unit="1/s")
+    align_tolerance: float = param(math.radians(5.0), gt=0, unit="rad")
+    realign_threshold: float = param(math.radians(15.0), gt=0, le=math.pi, unit="rad")
+    # seed 002's band is 5 cm / 5 deg: a wider tolerance would park outside it
+    reach_tolerance: float = param(
+        0.03, gt=0, le=SEED_REACH_TOLERANCE, unit="m", why="within seed 002's band"
+    )
+    park_tolerance: float = param(
+        math.radians(2.0), gt=0, le=SEED_PARK_TOLERANCE, unit="rad", why="within seed 002's band"
+    )
+    v_max: float = param(_BURGER.limits.v_max, gt=0, le=V_MAX_ANY, unit="m/s")
+    w_max: float = param(_BURGER.limits.w_max, gt=0, le=W_MAX_ANY, unit="rad/s")
+    corridor_m: float = param(0.03, gt=0, unit="m")
+    obstacle_check_s: float = param(1.0, ge=0, unit="s")
+    obstacle_change_cells: int = param(3, ge=1)
+    visibility_timeout: float = param(2.0, ge=0, unit="s")
+    # re-measure the target on a re-plan only from farther
+    target_refresh_m: float = param(0.35, ge=0, unit="m")
+    max_replans: int = param(40, ge=0)
+    max_stale_time: float = param(0.2, **STALE_TIME)
 
     def __post_init__(self) -> None:
+        check_fields(self, "overhead-nav")
         if self.robot_id == self.target_id:
             raise ParameterError(
                 f"overhead-nav: robot_id and target_id must differ (both {self.robot_id})"
             )
-        positive = {
-            "marker_size": self.marker_size,
-            "reach_tolerance": self.reach_tolerance,
-            "park_tolerance": self.park_tolerance,
-            "corridor_m": self.corridor_m,
-            "v_max": self.v_max,
-            "w_max": self.w_max,
-            "k_alpha": self.k_alpha,
-            "k_p": self.k_p,
-        }
-        for key, val in positive.items():
-            if not (math.isfinite(val) and val > 0):
-                raise ParameterError(f"overhead-nav: {key} must be > 0, got {val}")
-        nonneg = {
-            "cell_m": self.cell_m,
-            "robot_radius": self.robot_radius,
-            "margin": self.margin,
-            "obstacle_check_s": self.obstacle_check_s,
-            "visibility_timeout": self.visibility_timeout,
-            "max_stale_time": self.max_stale_time,
-        }
-        for key, val in nonneg.items():
-            if not (math.isfinite(val) and val >= 0):
-                raise ParameterError(f"overhead-nav: {key} must be >= 0, got {val}")
-        if self.cell_m == 0 and self.cell_px < 1:
-            raise ParameterError("overhead-nav: give cell_m > 0 (m) or cell_px >= 1 (pixels)")
-        if self.obstacle_change_cells < 1 or self.max_replans < 0:
+        if 0 < self.cell_m < FINE_CELL_M:
             raise ParameterError(
-                "overhead-nav: obstacle_change_cells must be >= 1 and max_replans >= 0"
+                f"overhead-nav: cell_m must be 0 (image cells of cell_px) or >= {FINE_CELL_M} m "
+                f"(the raster floor cells are pooled from), got {self.cell_m!r}"
             )
         if self.bounds is not None:
             x0, y0, x1, y1 = self.bounds
@@ -181,18 +186,24 @@ class OverheadNavParams:
                     f"overhead-nav: bounds {self.bounds} must be x0, y0, x1, y1 with x0 < x1, "
                     "y0 < y1"
                 )
-        check_common("overhead-nav", self.max_stale_time, self.robot_id, self.target_id)
-        # seed 002's band is 5 cm / 5 deg: a wider tolerance would park outside it
-        if self.reach_tolerance > SEED_REACH_TOLERANCE or self.park_tolerance > SEED_PARK_TOLERANCE:
-            raise ParameterError(
-                "overhead-nav: reach_tolerance and park_tolerance must be within seed 002's "
-                f"band (<= {SEED_REACH_TOLERANCE} m, <= 5 deg)"
-            )
-        if not (0 < self.align_tolerance < self.realign_threshold):
+        if not self.align_tolerance < self.realign_threshold:
             raise ParameterError(
                 "overhead-nav: align_tolerance must be > 0 and < realign_threshold (rad)"
             )
-        self.thresholds  # noqa: B018 -- validates the colour spec
+        try:
+            size = dictionary_size(self.dictionary)
+        except MarkerServoError as exc:
+            raise ParameterError(f"overhead-nav: dictionary: {exc}", "dictionary") from exc
+        for name in ("robot_id", "target_id"):
+            if getattr(self, name) >= size:
+                raise ParameterError(
+                    f"overhead-nav: {name} must be below {size} (the ids of {self.dictionary}), "
+                    f"got {getattr(self, name)}"
+                )
+        try:
+            self.thresholds  # noqa: B018 -- validates the colour spec
+        except MarkerServoError as exc:
+            raise ParameterError(f"overhead-nav: hsv: {exc}", "hsv") from exc
         self.waypoint  # noqa: B018 -- validates the controller's numbers
 
     @property
@@ -304,6 +315,17 @@ class OverheadNav(Behavior[OverheadNavParams]):
     # -- set-up ---------------------------------------------------------------------------
     def set_camera(self, camera: CameraModel, T_world_cam: NDArray[Any] | None = None) -> None:
         """The overhead camera's calibration (intrinsics; extrinsics when known)."""
+        if T_world_cam is not None:
+            # a marker at or above the camera is never seen from above: refused here, before
+            # a run starts, not at the first frame
+            above = float(np.asarray(T_world_cam, float)[2, 3])
+            p = self.params
+            if not max(p.robot_marker_height, p.target_marker_height) < above:
+                raise ParameterError(
+                    "overhead-nav: robot_marker_height and target_marker_height must be below "
+                    f"the overhead camera ({above:.2f} m above the floor), got "
+                    f"{p.robot_marker_height:g} and {p.target_marker_height:g} m"
+                )
         self._camera = camera
         self._T_world_cam = None if T_world_cam is None else np.asarray(T_world_cam, float)
         self._mapper: OverheadMapper | None = None

@@ -51,11 +51,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from markerservo.behaviors.base import (
+    GAIN_MAX,
     NAN,
+    SEARCH_LOOK_MAX_S,
+    STALE_TIME,
+    V_MAX_ANY,
+    W_MAX_ANY,
     Behavior,
     Goal,
-    check_common,
+    check_fields,
     check_search,
+    param,
     select_target,
     stop_and_look,
 )
@@ -85,104 +91,70 @@ _EP_GRIPPER = _EP.gripper_spec()
 
 @dataclass(frozen=True)
 class PickAndFollowParams:
-    box_id: int | None = 55  # None: the nearest of box_ids, chosen at first sight
-    box_ids: tuple[int, ...] = BOX_IDS
-    target_id: int | None = None  # alias of box_id for the common target-selection flag
-    thymio_id: int = THYMIO_ID
+    box_id: int | None = param(55, marker_id=True)  # None: the nearest of box_ids, at first sight
+    box_ids: tuple[int, ...] = param(BOX_IDS, marker_id=True)
+    # alias of box_id for the common target-selection flag
+    target_id: int | None = param(None, marker_id=True, example="55")
+    thymio_id: int = param(THYMIO_ID, marker_id=True)
     holonomic: bool = _EP.holonomic  # RoboMaster EP (vx, vy, ω); False: differential PBVS
-    tool_offset: tuple[float, float, float] = _EP_GRIPPER.tool_in_camera  # T_cam_tool (m)
-    align_offset: tuple[float, float, float] | None = None  # tool goal in the box frame (m)
-    grasp_depth: float = 0.03  # jaw centre behind the marker face when grasping (m)
-    follow_distance: float = 0.18  # tool in front of the Thymio marker (m), see the docstring
-    follow_coast_time: float = 0.5  # s: marker lost in FOLLOW -> fade the last command out
-    lambda_t: float = 0.5  # PBVS gains (1/s), see PbvsParams
-    lambda_r: float = 0.8
-    pbvs_v_max: float = 0.3  # PBVS speed bound that keeps the path straight (m/s)
-    pbvs_w_max: float = 1.0
-    align_speed_threshold: float = 0.005  # m/s: ALIGN done when slower (1 cm error at λ_t)
-    align_w_threshold: float = 0.01  # rad/s ... and turning slower (0.7° at λ_r)
-    approach_distance: float = 0.14  # seed 001 §3.2
-    approach_speed: float = 0.05
+    # T_cam_tool: the jaw centre in the camera's optical frame, within the arm's reach
+    tool_offset: tuple[float, float, float] = param(
+        _EP_GRIPPER.tool_in_camera, ge=-1.0, le=1.0, unit="x,y,z in m"
+    )
+    # tool goal in the box marker frame (m), see the module docstring; None: from the seed
+    align_offset: tuple[float, float, float] | None = param(
+        None, ge=-2.0, le=2.0, unit="x,y,z in m", example="0,0.05,0.32"
+    )
+    grasp_depth: float = param(0.03, ge=0, unit="m")  # jaw centre behind the marker face
+    follow_distance: float = param(0.18, gt=0, unit="m")  # tool in front of the Thymio marker
+    # marker lost in FOLLOW -> fade the last command out over this long
+    follow_coast_time: float = param(0.5, ge=0, unit="s")
+    lambda_t: float = param(0.5, gt=0, lt=GAIN_MAX, unit="1/s")  # PBVS gains, see PbvsParams
+    lambda_r: float = param(0.8, gt=0, lt=GAIN_MAX, unit="1/s")
+    # PBVS speed bound that keeps the path straight
+    pbvs_v_max: float = param(0.3, gt=0, le=V_MAX_ANY, unit="m/s")
+    pbvs_w_max: float = param(1.0, gt=0, le=W_MAX_ANY, unit="rad/s")
+    # ALIGN is done when slower (1 cm error at λ_t) ... and turning slower (0.7° at λ_r)
+    align_speed_threshold: float = param(0.005, gt=0, unit="m/s")
+    align_w_threshold: float = param(0.01, gt=0, unit="rad/s")
+    approach_distance: float = param(0.14, gt=0, unit="m")  # seed 001 §3.2
+    approach_speed: float = param(0.05, gt=0, le=V_MAX_ANY, unit="m/s")
     approach_corrects_residual: bool = True  # add ALIGN's remaining forward error (< 1 cm)
-    grasp_time: float = 1.0  # seed 001: "a delay of one second"
-    back_off_distance: float = 0.25  # seed 001 §3.2
-    back_off_speed: float = 0.1
-    search_w: float = 0.4  # rad/s while searching (+ = left)
+    grasp_time: float = param(1.0, ge=0, unit="s")  # seed 001: "a delay of one second"
+    back_off_distance: float = param(0.25, gt=0, unit="m")  # seed 001 §3.2
+    back_off_speed: float = param(0.1, gt=0, le=V_MAX_ANY, unit="m/s")
+    search_w: float = param(0.4, ge=-W_MAX_ANY, le=W_MAX_ANY, unit="rad/s, not 0")
     # the search turns search_turn_s, then holds still search_look_s for sharp frames (0:
     # turn all the time): a 5 cm box marker is 1.5 px a cell at 0.9 m through the EP's
     # 120 deg 640x360 camera, and turning at 0.4 rad/s smears it by 2 px in a 25 ms exposure
-    search_turn_s: float = 0.5
-    search_look_s: float = 0.3
-    lost_timeout: float = 1.0  # hold still this long before searching again
-    release_distance: float = 0.05  # "close": planar error to the follow goal (m)
-    release_speed_threshold: float = 0.02  # "slow": commanded speed (m/s)
-    release_hysteresis: float = 1.5  # RELEASE holds while the error < this * release_distance
-    release_delay: float = 3.0  # seed 001: "drops the object after three seconds"
-    release_open_time: float = _EP_GRIPPER.close_time  # s standing still while the jaws open
-    align_timeout: float = 40.0
-    approach_timeout: float = 10.0
-    back_off_timeout: float = 10.0
-    search_timeout: float = 30.0
-    follow_timeout: float = 180.0
-    release_timeout: float = 20.0
-    max_stale_time: float = 0.5
+    search_turn_s: float = param(0.5, gt=0, unit="s")
+    search_look_s: float = param(0.3, ge=0, le=SEARCH_LOOK_MAX_S, unit="s")
+    lost_timeout: float = param(1.0, ge=0, unit="s")  # hold still this long before searching
+    # "close": planar error to the follow goal; "slow": commanded speed
+    release_distance: float = param(0.05, gt=0, unit="m")
+    release_speed_threshold: float = param(0.02, gt=0, unit="m/s")
+    # RELEASE holds while the error < this * release_distance
+    release_hysteresis: float = param(1.5, ge=1)
+    # seed 001: "drops the object after three seconds"
+    release_delay: float = param(3.0, ge=0, unit="s")
+    # s standing still while the jaws open
+    release_open_time: float = param(_EP_GRIPPER.close_time, ge=0, unit="s")
+    align_timeout: float = param(40.0, gt=0, unit="s")
+    approach_timeout: float = param(10.0, gt=0, unit="s")
+    back_off_timeout: float = param(10.0, gt=0, unit="s")
+    search_timeout: float = param(30.0, gt=0, unit="s")
+    follow_timeout: float = param(180.0, gt=0, unit="s")
+    release_timeout: float = param(20.0, gt=0, unit="s")
+    max_stale_time: float = param(0.5, **STALE_TIME)
 
     def __post_init__(self) -> None:
-        positive = (
-            "follow_distance",
-            "approach_distance",
-            "approach_speed",
-            "back_off_distance",
-            "back_off_speed",
-            "pbvs_v_max",
-            "pbvs_w_max",
-            "align_speed_threshold",
-            "align_w_threshold",
-            "release_distance",
-            "release_speed_threshold",
-        )
-        if not (math.isfinite(self.release_hysteresis) and self.release_hysteresis >= 1):
-            raise ParameterError("pick-and-follow: release_hysteresis must be >= 1")
-        for name in positive:
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ParameterError(f"pick-and-follow: {name} must be > 0, got {v!r}")
-        for name in (
-            "grasp_time",
-            "lost_timeout",
-            "release_delay",
-            "release_open_time",
-            "follow_coast_time",
-            "max_stale_time",
-        ):
-            if not getattr(self, name) >= 0:
-                raise ParameterError(f"pick-and-follow: {name} must be >= 0 s")
-        for name in (
-            "align_timeout",
-            "approach_timeout",
-            "back_off_timeout",
-            "search_timeout",
-            "follow_timeout",
-            "release_timeout",
-        ):
-            if not getattr(self, name) > 0:
-                raise ParameterError(f"pick-and-follow: {name} must be > 0 s")
+        check_fields(self, "pick-and-follow")
         if self.release_timeout <= self.release_delay + self.release_open_time:
             raise ParameterError(
                 "pick-and-follow: release_timeout must exceed release_delay + release_open_time"
             )
         if self.box == self.thymio_id or (self.box is None and self.thymio_id in self.box_ids):
             raise ParameterError("pick-and-follow: the box marker and thymio_id must differ")
-        if len(self.tool_offset) != 3 or (
-            self.align_offset is not None and len(self.align_offset) != 3
-        ):
-            raise ParameterError(
-                "pick-and-follow: tool_offset and align_offset are (x, y, z) in metres"
-            )
-        check_common("pick-and-follow", self.max_stale_time, self.target_id, self.box_id,
-                     self.thymio_id, *self.box_ids)  # fmt: skip
-        if not all(math.isfinite(v) for v in (*self.tool_offset, *self.align_goal)):
-            raise ParameterError("pick-and-follow: tool_offset and align_offset must be finite")
         check_search("pick-and-follow", self.search_w, self.search_turn_s, self.search_look_s)
 
     @property

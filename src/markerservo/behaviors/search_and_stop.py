@@ -7,19 +7,21 @@ States: SEARCH (rotate in place) <-> STOPPED. It never finishes on its own.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from markerservo.behaviors.base import (
     NAN,
+    SEARCH_LOOK_MAX_S,
+    STALE_TIME,
+    W_MAX_ANY,
     Behavior,
     Goal,
-    check_common,
+    check_fields,
     check_search,
+    param,
     select_target,
     stop_and_look,
 )
-from markerservo.errors import ParameterError
 from markerservo.messages import Command, Observation
 
 SEARCH, STOPPED = "SEARCH", "STOPPED"
@@ -36,20 +38,16 @@ class SearchAndStopParams:
     ``search_turn_s`` / ``search_look_s``: turn that long, then hold still that long for
     sharp frames (``stop_and_look``; 0: turn all the time)."""
 
-    search_w: float = 0.5
-    search_turn_s: float = 0.5
-    search_look_s: float = 0.3
-    target_id: int | None = None
-    lost_timeout: float = 0.0
-    max_stale_time: float = 0.5
+    search_w: float = param(0.5, ge=-W_MAX_ANY, le=W_MAX_ANY, unit="rad/s, not 0")
+    search_turn_s: float = param(0.5, gt=0, unit="s")
+    search_look_s: float = param(0.3, ge=0, le=SEARCH_LOOK_MAX_S, unit="s")
+    target_id: int | None = param(None, marker_id=True, example="0")
+    lost_timeout: float = param(0.0, ge=0, unit="s")
+    max_stale_time: float = param(0.5, **STALE_TIME)
 
     def __post_init__(self) -> None:
+        check_fields(self, "search-and-stop")
         check_search("search-and-stop", self.search_w, self.search_turn_s, self.search_look_s)
-        check_common("search-and-stop", self.max_stale_time, self.target_id)
-        if not (
-            self.max_stale_time >= 0 and math.isfinite(self.lost_timeout) and self.lost_timeout >= 0
-        ):
-            raise ParameterError("search-and-stop: max_stale_time and lost_timeout must be >= 0 s")
 
 
 class SearchAndStop(Behavior[SearchAndStopParams]):

@@ -14,7 +14,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from markerservo import signals
 from markerservo.cli.exits import ExitCode
-from markerservo.errors import MarkerServoError
+from markerservo.errors import ParameterError
 
 if TYPE_CHECKING:
     from markerservo.runner import RunConfig
@@ -31,15 +31,38 @@ DEFAULT_SCENES: dict[str, str] = {
 DEMO_DIR = Path("runs/demo")
 
 
-def parse_params(items: list[str] | None) -> dict[str, Any]:
-    """``--param k=v`` pairs; values stay strings, the behaviour coerces them to its types."""
-    out: dict[str, Any] = {}
+def parse_params(items: list[str] | None) -> dict[str, str]:
+    """``--param k=v`` pairs; values stay strings, the behaviour coerces them to its types.
+
+    A parameter given twice is an error: which of the two was meant would be a guess."""
+    out: dict[str, str] = {}
     for item in items or []:
         key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise MarkerServoError(f"--param takes NAME=VALUE, got {item!r}")
-        out[key.strip()] = value.strip()
+        key = key.strip()
+        if not sep or not key:
+            raise ParameterError(f"-p takes NAME=VALUE, got {item!r}; e.g. -p v_max=0.2")
+        if key in out:
+            raise ParameterError(
+                f"-p {key} is given twice ({key}={out[key]}, {key}={value.strip()}); give it once"
+            )
+        out[key] = value.strip()
     return out
+
+
+def check_params(behavior: str, params: dict[str, str]) -> None:
+    """Build the behaviour with ``params`` once, before anything is written: a bad value is
+    one line naming it as it was typed ("-p v_max=fast: v_max must be a number ...")."""
+    from markerservo.behaviors import make_behavior
+
+    try:
+        make_behavior(behavior, **params)
+    except ParameterError as exc:
+        if exc.name not in params or not exc.need:
+            raise
+        typed = f"-p {exc.name}={params[exc.name]}"
+        eg = f", e.g. -p {exc.name}={exc.example}" if exc.example else ""
+        raise ParameterError(f"{typed}: {exc.name} {exc.need}{eg}", exc.name, exc.need,
+                             exc.example) from exc  # fmt: skip
 
 
 def run_and_report(cfg: RunConfig) -> dict[str, Any]:
@@ -90,7 +113,7 @@ def _make_command(behavior: str) -> Any:
         scene: Annotated[
             str | None, typer.Option(help="Built-in scene name or a scene YAML file.")
         ] = None,
-        seed: Annotated[int, typer.Option(help="Random seed (same seed, same run).")] = 0,
+        seed: Annotated[int, typer.Option(min=0, help="Random seed (same seed, same run).")] = 0,
         duration: Annotated[float, typer.Option(help="Simulated seconds at most.")] = 60.0,
         out: Annotated[
             Path | None, typer.Option(help="Run directory (default runs/BEHAVIOUR).")
@@ -148,13 +171,15 @@ def _make_command(behavior: str) -> Any:
         ] = "auto",
     ) -> None:
         try:
-            from markerservo.behaviors import make_behavior
             from markerservo.markers import check_backend
+
+            # bad input is one line before the progress bar, not under it (and before the
+            # runner is imported: a rejected value costs milliseconds, not a quarter second)
+            check_backend(backend)
+            params = parse_params(param)
+            check_params(behavior, params)
             from markerservo.runner import RunConfig
 
-            # bad input is one line before the progress bar, not under it
-            check_backend(backend)
-            make_behavior(behavior, **parse_params(param))
             cfg = RunConfig(
                 behavior=behavior,
                 scene=scene or DEFAULT_SCENES.get(behavior, "chase"),
@@ -163,7 +188,7 @@ def _make_command(behavior: str) -> Any:
                 out_dir=out or Path("runs") / behavior,
                 video=not no_video,
                 realtime=realtime,
-                params=parse_params(param),
+                params=dict(params),
                 settle_s=None if full_duration else 2.0,
                 tracker=tracker,
                 calibrate=calibrate,
@@ -214,7 +239,7 @@ def register(sim_app: typer.Typer, root: typer.Typer) -> None:
 
     def demo(
         no_video: Annotated[bool, typer.Option("--no-video", help="Skip video.mp4.")] = False,
-        seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+        seed: Annotated[int, typer.Option(min=0, help="Random seed.")] = 0,
         view: Annotated[
             bool, typer.Option("--view", help="Show the live feed (needs a display).")
         ] = False,
