@@ -16,12 +16,14 @@ code, prints no traceback and no library noise, ends an error (exit 1) with one
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import json
 import os
 import re
 import resource
+import shutil
 import signal
 import sys
 import time
@@ -179,12 +181,17 @@ def run_case(case: Case, scratch: Path) -> Outcome:
 def run_corpus(category: str, seed: int, root: Path) -> list[Outcome]:
     """Generate ``category``'s cases under ``root`` and run each one."""
     root.mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(root / "cases", ignore_errors=True)  # a fresh corpus, even in an old folder
     cases = generator(category)(root / "cases", seed)
     scratch = root / "scratch"
     scratch.mkdir(exist_ok=True)
     # imported once, so every child inherits them; none of these starts a thread
     for name in ("numpy", "cv2", "yaml", "matplotlib.pyplot", "markerservo.cli"):
         importlib.import_module(name)
+    # typer imports pydantic on a command's first call (0.1 s in each child otherwise)
+    for name in ("typer._adapters", "typer._coercion"):
+        with contextlib.suppress(ImportError):
+            importlib.import_module(name)
 
     return [run_case(c, scratch) for c in cases]
 

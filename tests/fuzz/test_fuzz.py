@@ -18,7 +18,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 # category -> fewest cases its generator must give (together at least the 2,000)
-MINIMUM = {"calibration": 500, "images": 400, "videos": 120, "scenes": 600, "params": 400}
+MINIMUM = {"calibration": 500, "images": 400, "videos": 120, "scenes": 600, "params": 400,
+           "options": 450}
 
 
 def test_the_corpus_is_at_least_2000_cases() -> None:

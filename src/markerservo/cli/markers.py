@@ -32,7 +32,7 @@ def generate(
     size_mm: float = typer.Option(
         100.0, "--size-mm", help="Edge of the black square in mm (what --marker-size measures)."
     ),
-    quiet: int = typer.Option(1, "--quiet-modules", min=1, help="White margin, in modules."),
+    quiet: int = typer.Option(1, "--quiet-modules", min=1, max=50, help="White margin, in modules."),
     page: str = typer.Option("a4", "--page", help="Paper for the PDF: a4, letter or a3."),
     dpi: float = typer.Option(300.0, "--dpi", min=50.0, help="Minimum print resolution of PNGs."),
 ) -> None:

@@ -21,7 +21,7 @@ app = typer.Typer(
 def render(
     scene: str = typer.Argument(..., help="Built-in scene name or path of a scene .yaml file."),
     out: Path = typer.Option(Path("sim_render"), "--out", "-o", help="Output directory."),
-    seed: int = typer.Option(0, help="Random seed (noise, slip)."),
+    seed: int = typer.Option(0, min=0, help="Random seed (noise, slip)."),
     at: float = typer.Option(
         0.0,
         "--time",

@@ -39,6 +39,9 @@ GridKind = Literal["image", "ground"]
 
 # The TurtleBot3 Burger's radius (markerservo.robots) + the mapper's 5 cm margin: 0.155 m.
 DEFAULT_INFLATION_M = ROBOTS["turtlebot3_burger"].footprint.radius + 0.05
+# The fine floor raster (the mask resampled before pooling) is kept under 16 Mpixel: 40 x
+# 40 m at 1 cm, some 300 MB with its distance transform.
+MAX_RASTER_PIXELS = 16_000_000
 FINE_RESOLUTION_M = 0.01  # the top-down raster behind a ground grid is at most 1 cm/px
 
 
@@ -349,6 +352,21 @@ def _to_raster(
     ]
 
 
+def _check_raster_size(width_m: float, height_m: float, cell_m: float) -> None:
+    """Refuse a grid whose fine raster would not fit in memory (a 0.1 mm cell, or bounds of
+    kilometres), before anything is allocated."""
+    cols = max(1.0, width_m / cell_m)
+    rows = max(1.0, height_m / cell_m)
+    k = max(1.0, cell_m / FINE_RESOLUTION_M)
+    pixels = cols * rows * k * k
+    if not (math.isfinite(pixels) and pixels <= MAX_RASTER_PIXELS):
+        raise MarkerServoError(
+            f"a {width_m:.3g} x {height_m:.3g} m floor in {cell_m:.3g} m cells needs a "
+            f"{pixels:.3g}-pixel raster (at most {MAX_RASTER_PIXELS:.0e}); use a cell between "
+            f"{FINE_RESOLUTION_M} m and a fraction of the arena, or smaller --bounds"
+        )
+
+
 def grid_from_ground(
     mask: NDArray[Any],
     camera: CameraModel,
@@ -372,6 +390,7 @@ def grid_from_ground(
         raise MarkerServoError(
             f"ground bounds {bounds} are empty; give x_min < x_max, y_min < y_max"
         )
+    _check_raster_size(x_max - x_min, y_max - y_min, cell_m)
     cols = max(1, math.ceil((x_max - x_min) / cell_m - 1e-9))
     rows = max(1, math.ceil((y_max - y_min) / cell_m - 1e-9))
     k = math.ceil(cell_m / FINE_RESOLUTION_M) | 1  # odd, so one fine pixel sits at the centre
