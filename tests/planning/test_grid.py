@@ -78,3 +78,15 @@ def test_bad_cell_sizes_are_user_errors() -> None:
         grid_from_image_mask(mask, CAM, GROUND, cell_px=0)
     with pytest.raises(MarkerServoError):
         grid_from_ground(mask, CAM, GROUND, cell_m=-1.0)
+
+
+@pytest.mark.parametrize(
+    ("cell_m", "bounds"),
+    [(0.0001, (-1, -1, 1, 1)), (1e308, (-1, -1, 1, 1)), (0.05, (-1e9, -1e9, 1e9, 1e9))],
+)
+def test_a_grid_too_big_for_memory_is_refused_before_it_is_built(
+    cell_m: float, bounds: tuple[float, float, float, float]
+) -> None:
+    mask = np.zeros(CAM.size[::-1], np.uint8)
+    with pytest.raises(MarkerServoError, match="raster"):
+        grid_from_ground(mask, CAM, GROUND, cell_m=cell_m, bounds=bounds)
