@@ -108,7 +108,7 @@ def _scene_file(tmp_path: Path, **front: object) -> Path:
         ),
         (
             {"effects": {"jpeg_quality": 500}},
-            "bad_scene.yaml: cameras.front.effects: effects.jpeg_quality has an invalid value",
+            "bad_scene.yaml: cameras.front.effects.jpeg_quality: must be a whole number in 1..100",
         ),
         ({"intrinsics": {"width": 320, "height": 240, "K": [0, 1, 2, 3]}}, "focal lengths"),
     ],

@@ -21,6 +21,7 @@ from typing import Any, TypeVar
 import yaml
 
 from markerservo.errors import MarkerServoError
+from markerservo.yamlsafe import AliasError, load_no_aliases
 
 C = TypeVar("C")
 
@@ -113,11 +114,16 @@ def load_params_file(path: str | Path, node_name: str) -> dict[str, Any]:
     """
     p = Path(path)
     try:
-        doc = yaml.safe_load(p.read_text())
+        doc = load_no_aliases(p.read_text(encoding="utf-8-sig"), "params files")
     except FileNotFoundError as exc:
         raise MarkerServoError(f"params file {p} does not exist") from exc
-    except yaml.YAMLError as exc:
-        raise MarkerServoError(f"params file {p} is not valid YAML: {exc}") from exc
+    except AliasError as exc:  # a "billion laughs" must not expand (as rcl's parser does not)
+        raise MarkerServoError(f"params file {p}: {exc}") from None
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: undecodable, a 5000-digit int
+        why = " ".join(str(exc).split())
+        raise MarkerServoError(f"params file {p} is not valid YAML: {why}") from None
+    except RecursionError:
+        raise MarkerServoError(f"params file {p} is nested too deeply") from None
     if not isinstance(doc, dict):
         raise MarkerServoError(f"params file {p} must map node names to ros__parameters")
     out: dict[str, Any] = {}

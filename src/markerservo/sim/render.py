@@ -678,6 +678,9 @@ def _lut(brightness: float, contrast: float, gamma: float) -> Image:
 
 _NOISE_PAD = 32
 _NOISE_BANK = 4
+# Noise frames are at most this many pixels each way; a larger image repeats them (a 4K
+# bank would take seconds to draw and, as float32, gigabytes at 8K).
+_NOISE_TILE = 2048
 
 
 @lru_cache(maxsize=4)  # ~8 MB each at 640x480
@@ -686,11 +689,27 @@ def _noise_bank(h: int, w: int, sigma: float, seed: int) -> tuple[Image, Image]:
     from the caller's rng), split into positive and negative parts for saturating
     uint8 add/subtract (much faster than int16 arithmetic on every frame)."""
     rng = np.random.default_rng(seed)
-    n = sigma * rng.standard_normal((_NOISE_BANK, h + _NOISE_PAD, w + _NOISE_PAD, 3), np.float32)
-    n = np.clip(np.round(n), -255, 255)
-    pos = np.asarray(np.maximum(n, 0), dtype=np.uint8)
-    neg = np.asarray(np.maximum(-n, 0), dtype=np.uint8)
+    shape = (h + _NOISE_PAD, w + _NOISE_PAD, 3)
+    pos = np.empty((_NOISE_BANK, *shape), np.uint8)
+    neg = np.empty((_NOISE_BANK, *shape), np.uint8)
+    for k in range(_NOISE_BANK):  # a frame at a time: the same draws, a quarter the memory
+        n = rng.standard_normal(shape, np.float32)
+        n *= np.float32(sigma)
+        np.clip(np.round(n, out=n), -255, 255, out=n)
+        pos[k] = np.maximum(n, 0)
+        neg[k] = np.maximum(-n, 0)
     return pos, neg
+
+
+def _noise(bank: Image, k: int, dy: int, dx: int, h: int, w: int) -> Image:
+    """An h x w window of noise frame ``k`` at offset (dy, dx), tiled when the image is
+    larger than the frame."""
+    tile = bank[k]
+    th, tw = tile.shape[0] - _NOISE_PAD, tile.shape[1] - _NOISE_PAD
+    if h <= th and w <= tw:
+        return tile[dy : dy + h, dx : dx + w]
+    reps = (-(-h // th), -(-w // tw), 1)
+    return np.ascontiguousarray(np.tile(tile[dy : dy + th, dx : dx + tw], reps)[:h, :w])
 
 
 def apply_effects(img: Image, effects: Effects | None, rng: np.random.Generator | None) -> Image:
@@ -705,13 +724,14 @@ def apply_effects(img: Image, effects: Effects | None, rng: np.random.Generator 
         if rng is None:
             rng = np.random.default_rng(0)  # deterministic even when the caller gives none
         h, w = img.shape[:2]
-        pos, neg = _noise_bank(h, w, float(effects.noise_sigma), 0)
+        bank_h, bank_w = min(h, _NOISE_TILE), min(w, _NOISE_TILE)
+        pos, neg = _noise_bank(bank_h, bank_w, float(effects.noise_sigma), 0)
         k1, k2, dx1, dy1, dx2, dy2 = (int(v) for v in rng.integers(0, _NOISE_PAD, 6))
         k1 %= _NOISE_BANK
         k2 = (k2 + 1 + k1) % _NOISE_BANK
         img = np.ascontiguousarray(img)
-        cv2.add(img, pos[k1, dy1 : dy1 + h, dx1 : dx1 + w], dst=img)
-        cv2.subtract(img, neg[k2, dy2 : dy2 + h, dx2 : dx2 + w], dst=img)
+        cv2.add(img, _noise(pos, k1, dy1, dx1, h, w), dst=img)
+        cv2.subtract(img, _noise(neg, k2, dy2, dx2, h, w), dst=img)
     if effects.jpeg_quality is not None:
         ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(effects.jpeg_quality)])
         if ok:

@@ -99,18 +99,28 @@ class RobotModel:
         vy = clamp(cmd.vy, self.vy_max) if self.holonomic else 0.0
         return clamp(cmd.v, self.v_max), vy, clamp(cmd.w, self.w_max)
 
-    def with_limits(self, overrides: dict[str, Any]) -> RobotModel:
-        allowed = {"v_max", "w_max", "a_max", "alpha_max", "vy_max", "ay_max", "footprint_radius"}
-        bad = set(overrides) - allowed
+    def with_limits(self, overrides: Mapping[str, Any]) -> RobotModel:
+        """This model with some of ``LIMIT_NAMES`` replaced (each a positive number)."""
+        bad = sorted(str(k) for k in set(overrides) - LIMIT_NAMES)
         if bad:
-            raise MarkerServoError(
-                f"unknown robot limit(s) {sorted(bad)}; allowed: {sorted(allowed)}"
-            )
-        vals = {k: float(v) for k, v in overrides.items()}
-        for k, v in vals.items():
-            if not (math.isfinite(v) and v > 0):
-                raise MarkerServoError(f"robot limit {k} must be a positive number, got {v}")
+            raise MarkerServoError(f"unknown robot limit(s) {bad}; allowed: {sorted(LIMIT_NAMES)}")
+        vals: dict[str, float] = {}
+        for k, v in overrides.items():
+            ok = not isinstance(v, bool) and isinstance(v, int | float)
+            try:
+                x = float(v) if ok else math.nan
+            except OverflowError:  # an integer too large for a float
+                x = math.nan
+            if not (math.isfinite(x) and x > 0):
+                raise MarkerServoError(f"robot limit {k} must be a positive number, got {v!r:.80}")
+            vals[str(k)] = x
         return replace(self, **vals)  # type: ignore[arg-type]
+
+
+# The limits a scene (``robots.NAME.limits``) may set on a robot type's model.
+LIMIT_NAMES = frozenset(
+    {"v_max", "w_max", "a_max", "alpha_max", "vy_max", "ay_max", "footprint_radius"}
+)
 
 
 class _Models(Mapping[str, RobotModel]):

@@ -38,8 +38,12 @@ and BGR. Lengths in metres, world frame z up (REP-103). The YAML schema::
     primary_camera: NAME      # sets World.dt (default: first camera on the controlled robot)
 
 Names (of walls, obstacles, objects, robots, cameras) are 1-64 letters, digits, ``_`` or
-``-``: they become file names and ROS topics. Bounds: physics_hz <= 10000, fps <= 1000,
-width and height <= 8192, blur_samples <= 64, files <= 4 MB, no YAML aliases.
+``-``: they become file names and ROS topics. Bounds (so that no file asks for unbounded
+work or memory; each far above what a lab scene needs): physics_hz 10..1000, fps 1..240,
+latency <= 1 s, images up to 4096 x 2160 pixels (sides <= 4096), at most 8 cameras
+rendering together at most 4096 x 2160 x 30 pixels per simulated second, 16 robots, 256
+walls + obstacles + objects, 128 markers; any number within +-10000 (a focal length
+1e7); files <= 1 MB, no YAML aliases.
 
 A file is simulated as written. The realistic sensing profile (``sim.sensing``, the default
 for the built-in scenes) perturbs a copy of it: latency, exposure, noise, JPEG, lighting,
@@ -51,6 +55,7 @@ from __future__ import annotations
 import copy
 import math
 import re
+import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -67,7 +72,8 @@ from markerservo.pose import forward_camera, rot_x, rot_y, rot_z, se3
 from markerservo.robots import ROBOTS
 from markerservo.robots import RobotSpec as RobotTypeSpec
 from markerservo.sim.render import Effects
-from markerservo.sim.robots import ROBOT_MODELS
+from markerservo.sim.robots import LIMIT_NAMES, ROBOT_MODELS
+from markerservo.yamlsafe import AliasError, load_no_aliases
 
 Mat = NDArray[np.float64]
 BGR = tuple[int, int, int]
@@ -75,12 +81,36 @@ PathMode = Literal["loop", "pingpong", "once"]
 
 SCENES_DIR = Path(__file__).resolve().parent / "scenes"
 
-# Bounds that keep a scene file from asking for unbounded work or memory.
-MAX_SCENE_BYTES = 4 * 1024 * 1024
-MAX_PHYSICS_HZ = 10_000.0
-MAX_FPS = 1000.0
-MAX_IMAGE_SIDE = 8192  # pixels, width and height
+# Bounds that keep a scene file from asking for unbounded work or memory, each well above
+# what a lab scene needs (the built-in ones: 2-3 kB, 1-2 cameras of 640x480 at 15-30 fps).
+# A hand-written scene is a few kB, a generated one with long paths a few hundred; libyaml
+# reads a megabyte in about a second.
+MAX_SCENE_BYTES = 1024 * 1024
+MAX_ABS = 1e4  # any number (metres, degrees, pixels, Hz) except a focal length
+MAX_FOCAL = 1e7  # pixels (K)
+MAX_TEXT = 1000  # characters of a name or description
+MIN_PHYSICS_HZ = 10.0
+MAX_PHYSICS_HZ = 1000.0  # the kinematics are exact per tick: 100 Hz is plenty
+MIN_FPS = 1.0  # one control step is one frame of the primary camera
+MAX_FPS = 240.0  # the fastest common USB cameras
+MAX_LATENCY = 1.0  # s; real cameras: 30-150 ms (docs/sensing.md)
+MAX_IMAGE_SIDE = 4096  # pixels, width and height
+MAX_IMAGE_PIXELS = 4096 * 2160  # 4K: rendering and detection cost grow with the area
+MAX_CAMERAS = 8
+# Pixels rendered per simulated second, over all cameras (motion blur renders each frame
+# blur_samples times): 4K at 30 fps. A world renders roughly 100 Mpx/s on one core.
+MAX_PIXEL_RATE = 4096 * 2160 * 30
+MAX_IN_FLIGHT_BYTES = 512 * 1024 * 1024  # frames rendered, not yet delivered (latency)
 MAX_BLUR_SAMPLES = 64
+MAX_EXPOSURE = 1.0  # s
+MAX_ROBOTS = 16  # each moving robot tests every body on every physics tick
+MAX_BODIES = 256  # walls (room walls included), obstacles and objects
+# Markers, objects' included: every frame draws each one, and the report plots each (a
+# lab scene has a handful; a 10 x 10 marker field fits).
+MAX_MARKERS = 128
+MAX_MARKER_SIZE = 10.0  # m
+MAX_QUIET_CELLS = 10.0
+MAX_SPEED = 100.0  # m/s, rad/s, m/s^2: robot limits, path and marker speeds
 # Names of walls, obstacles, objects, robots and cameras: they become file names
 # (``sim render`` writes <camera>.png) and ROS topics, so no paths, spaces or controls.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]{0,63}")
@@ -236,6 +266,7 @@ class Scene:
                 ("robots", self.robots),
             ),
         )
+        _check_counts(self)
         _check_robot_types(where, self.robots)
         robots = {r.name for r in self.robots}
         _check_markers(where, self.markers, robots, robots | {o.name for o in self.objects})
@@ -244,8 +275,10 @@ class Scene:
             raise SceneError(f"{where}: controlled: no robot named {self.controlled!r}")
         if self.primary_camera is not None and self.primary_camera not in cams:
             raise SceneError(f"{where}: primary_camera: no camera named {self.primary_camera!r}")
-        if not 0 < self.physics_hz <= MAX_PHYSICS_HZ:
-            raise SceneError(f"{where}: physics_hz: must be in (0, {MAX_PHYSICS_HZ:g}]", where)
+        if not MIN_PHYSICS_HZ <= self.physics_hz <= MAX_PHYSICS_HZ:
+            raise SceneError(
+                f"{where}: physics_hz: must be in [{MIN_PHYSICS_HZ:g}, {MAX_PHYSICS_HZ:g}]", where
+            )
 
 
 def check_name(where: str, kind: str, name: object) -> None:
@@ -321,31 +354,91 @@ def _check_markers(
 
 
 def _check_camera(where: str, c: CameraSpec, robots: set[str]) -> None:
-    """Raise for a camera on an unknown robot, with no image size or a bad fps or latency."""
+    """Raise for a camera on an unknown robot, with no or too large an image size, or a bad
+    fps, latency or blur."""
     w = f"{where}: cameras.{c.name}"
     if c.robot is not None and c.robot not in robots:
         raise SceneError(f"{w}.robot: no robot named {c.robot!r}")
     if c.model.width is None or c.model.height is None:
         raise SceneError(f"{w}.intrinsics: width and height are required")
-    if max(c.model.width, c.model.height) > MAX_IMAGE_SIDE:
+    width, height = c.model.width, c.model.height
+    if max(width, height) > MAX_IMAGE_SIDE or width * height > MAX_IMAGE_PIXELS:
         raise SceneError(
-            f"{w}.intrinsics: image {c.model.width}x{c.model.height} is larger than "
-            f"{MAX_IMAGE_SIDE}x{MAX_IMAGE_SIDE}",
+            f"{w}.intrinsics: image {width}x{height} is larger than the simulator renders "
+            f"(sides up to {MAX_IMAGE_SIDE}, at most {MAX_IMAGE_PIXELS} pixels: 4096x2160)",
             where,
         )
-    if not (0 < c.fps <= MAX_FPS and c.latency >= 0):
-        raise SceneError(f"{w}: fps must be in (0, {MAX_FPS:g}] and latency >= 0", where)
+    if not (MIN_FPS <= c.fps <= MAX_FPS and 0 <= c.latency <= MAX_LATENCY):
+        raise SceneError(
+            f"{w}: fps must be in [{MIN_FPS:g}, {MAX_FPS:g}] and latency in [0, {MAX_LATENCY:g}] s",
+            where,
+        )
+    if c.effects.exposure > MAX_EXPOSURE or c.effects.blur_samples > MAX_BLUR_SAMPLES:
+        raise SceneError(
+            f"{w}.effects: exposure must be at most {MAX_EXPOSURE:g} s and blur_samples at "
+            f"most {MAX_BLUR_SAMPLES}",
+            where,
+        )
+    in_flight = (math.ceil(c.fps * c.latency) + 1) * width * height * 3
+    if in_flight > MAX_IN_FLIGHT_BYTES:
+        raise SceneError(
+            f"{w}.latency: {c.latency:g} s at {c.fps:g} fps keeps {in_flight / 2**20:.0f} MB "
+            f"of {width}x{height} frames in flight (at most {MAX_IN_FLIGHT_BYTES // 2**20}); "
+            "lower the latency, the fps or the image size",
+            where,
+        )
+
+
+def _pixel_rate(c: CameraSpec) -> float:
+    """Pixels camera ``c`` renders per simulated second."""
+    renders = c.effects.blur_samples if c.effects.exposure > 0 else 1
+    return c.fps * (c.model.width or 0) * (c.model.height or 0) * renders
 
 
 def _check_cameras(where: str, cameras: list[CameraSpec], robots: set[str]) -> set[str]:
-    """Check every camera in order (names used once); returns the camera names."""
+    """Check every camera in order (names used once, at most MAX_CAMERAS, together within
+    MAX_PIXEL_RATE); returns the camera names."""
+    if len(cameras) > MAX_CAMERAS:
+        raise SceneError(
+            f"{where}: cameras: {len(cameras)} cameras, the simulator renders at most "
+            f"{MAX_CAMERAS}",
+            where,
+        )
     cams: set[str] = set()
     for c in cameras:
         if c.name in cams:
             raise SceneError(f"{where}: cameras.{c.name}: the name is used twice")
         cams.add(c.name)
         _check_camera(where, c, robots)
+    rate = sum(_pixel_rate(c) for c in cameras)
+    if rate > MAX_PIXEL_RATE:
+        raise SceneError(
+            f"{where}: cameras: together they render {rate / 1e6:.0f} Mpx per simulated "
+            f"second (fps x width x height, x blur_samples with exposure), at most "
+            f"{MAX_PIXEL_RATE / 1e6:.0f} (4096x2160 at 30 fps); lower fps, sizes or blur",
+            where,
+        )
     return cams
+
+
+def _check_counts(scene: Scene) -> None:
+    """Raise for more robots or bodies than a run can step in reasonable time."""
+    where = scene.source
+    if len(scene.robots) > MAX_ROBOTS:
+        raise SceneError(
+            f"{where}: robots: {len(scene.robots)} robots, at most {MAX_ROBOTS}", where
+        )
+    if len(scene.markers) > MAX_MARKERS:
+        raise SceneError(
+            f"{where}: markers: {len(scene.markers)} markers, at most {MAX_MARKERS}", where
+        )
+    bodies = len(scene.walls) + len(scene.obstacles) + len(scene.objects)
+    if bodies > MAX_BODIES:
+        raise SceneError(
+            f"{where}: walls, obstacles, objects: {bodies} bodies (room walls included), at "
+            f"most {MAX_BODIES}",
+            where,
+        )
 
 
 # --- YAML ---------------------------------------------------------------------------
@@ -369,25 +462,8 @@ def resolve_scene(name_or_path: str | Path) -> Path:
     )
 
 
-class _AliasError(yaml.YAMLError):
-    pass
-
-
-class _SceneLoader(yaml.SafeLoader):
-    """safe_load without aliases: no scene needs them, and expanding them is how a 1 kB
-    "billion laughs" file turns into gigabytes and minutes."""
-
-    def compose_node(self, parent: Any, index: Any) -> Any:
-        if self.check_event(yaml.AliasEvent):
-            event = self.peek_event()
-            raise _AliasError(
-                f"line {event.start_mark.line + 1}: YAML aliases (*{event.anchor}) are not "
-                "allowed in scene files; write the values out"
-            )
-        return super().compose_node(parent, index)
-
-
 def read_scene_dict(path: Path) -> dict[str, Any]:
+    """The mapping a scene file holds (size, encoding and YAML checked; no aliases)."""
     try:
         size = path.stat().st_size
         if size > MAX_SCENE_BYTES:
@@ -395,19 +471,39 @@ def read_scene_dict(path: Path) -> dict[str, Any]:
                 f"{path.name}: {size} bytes, too large for a scene file (limit {MAX_SCENE_BYTES})",
                 path.name,
             )
-        data = yaml.load(path.read_text(encoding="utf-8"), Loader=_SceneLoader)
-    except _AliasError as exc:
+        # utf-8-sig: a BOM (Windows editors write one) is not part of the first key
+        data = load_no_aliases(path.read_text(encoding="utf-8-sig"), "scene files")
+    except AliasError as exc:
         raise SceneError(f"{path.name}: {exc}", path.name) from None
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise SceneError(f"{path.name}: not a valid YAML file ({exc.__class__.__name__})") from None
+    except (yaml.YAMLError, UnicodeDecodeError, ValueError) as exc:
+        # ValueError: a value Python cannot hold (a 5000-digit integer, a bad date)
+        raise SceneError(
+            f"{path.name}: not a valid YAML file ({_yaml_problem(exc)}); fix it there",
+            path.name,
+        ) from None
     except RecursionError:
-        raise SceneError(f"{path.name}: YAML nested too deeply for a scene file") from None
+        raise SceneError(
+            f"{path.name}: YAML nested too deeply for a scene file", path.name
+        ) from None
+    except OSError as exc:
+        raise SceneError(
+            f"{path.name}: cannot read the scene file ({exc.strerror})", path.name
+        ) from None
     if not isinstance(data, dict):
         raise SceneError(
             f"{path.name}: a scene file must be a YAML mapping (keys like robots:, markers:), "
-            f"got {type(data).__name__}"
+            f"got {type(data).__name__}",
+            path.name,
         )
     return data
+
+
+def _yaml_problem(exc: Exception) -> str:
+    """Where and what, in a few words ("line 3: found character '\\t' ...")."""
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc) or type(exc).__name__
+    why = " ".join(str(problem).split())[:160]
+    return f"line {mark.line + 1}: {why}" if mark is not None else why
 
 
 def deep_merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
@@ -435,6 +531,30 @@ _TOP_KEYS = {
 }  # fmt: skip
 
 
+def _show(v: Any) -> str:
+    """A value for a one-line message: its repr, cut to 80 characters."""
+    try:
+        r = repr(v)
+    except ValueError:  # an integer of more digits than Python prints
+        r = f"<an integer of over {sys.get_int_max_str_digits()} digits>"
+    return r if len(r) <= 80 else r[:77] + "..."
+
+
+def _magnitude(v: Any) -> float | None:
+    """A YAML number as a float (an integer too large for one: +-inf), None if not one."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return None
+    if isinstance(v, int) and abs(v) > 1e300:  # float() of 10**400 raises OverflowError
+        return math.inf if v > 0 else -math.inf
+    return float(v)
+
+
+def _within(v: Any, limit: float) -> float | None:
+    """``v`` as a float within +-``limit`` (so finite), or None."""
+    x = _magnitude(v)
+    return x if x is not None and abs(x) <= limit else None
+
+
 class _Ctx:
     def __init__(self, source: str, base_dir: Path | None) -> None:
         self.source = source
@@ -454,40 +574,93 @@ class _Ctx:
             bad = [str(k) for k in v if k not in allowed]
             if bad:
                 raise self.err(
-                    f"{where}.{bad[0]}", f"unknown key; allowed here: {', '.join(allowed)}"
+                    f"{where}.{bad[0][:80]}", f"unknown key; allowed here: {', '.join(allowed)}"
                 )
         return v
 
     def number(
         self, d: Mapping[str, Any], key: str, where: str, default: float | None = None,
         positive: bool = False, nonneg: bool = False, at_most: float | None = None,
+        at_least: float | None = None,
     ) -> float:  # fmt: skip
         if key not in d or d[key] is None:
             if default is None:
                 raise self.err(f"{where}.{key}", "is required")
             return default
         v = d[key]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise self.err(f"{where}.{key}", f"must be a number, got {v!r}")
-        if positive and v <= 0:
-            raise self.err(f"{where}.{key}", f"must be positive, got {v}")
-        if nonneg and v < 0:
-            raise self.err(f"{where}.{key}", f"must not be negative, got {v}")
-        if at_most is not None and v > at_most:
-            raise self.err(f"{where}.{key}", f"must be at most {at_most:g}, got {v}")
-        return float(v)
+        x = _magnitude(v)
+        if x is None or math.isnan(x):
+            raise self.err(f"{where}.{key}", f"must be a number, got {_show(v)}")
+        if positive and x <= 0:
+            raise self.err(f"{where}.{key}", f"must be positive, got {_show(v)}")
+        if nonneg and x < 0:
+            raise self.err(f"{where}.{key}", f"must not be negative, got {_show(v)}")
+        low = -MAX_ABS if at_least is None else at_least
+        high = MAX_ABS if at_most is None else at_most
+        if x < low:
+            raise self.err(f"{where}.{key}", f"must be at least {low:g}, got {_show(v)}")
+        if x > high:
+            raise self.err(f"{where}.{key}", f"must be at most {high:g}, got {_show(v)}")
+        return x
 
-    def vector(self, v: Any, n: int | tuple[int, ...], where: str) -> list[float]:
+    def integer(
+        self, d: Mapping[str, Any], key: str, where: str, default: int | None = None,
+        low: int = 1, high: int | None = None,
+    ) -> int:  # fmt: skip
+        """A whole number in low..high (1.0 is accepted, 1.5 is not)."""
+        if key not in d or d[key] is None:
+            if default is None:
+                raise self.err(f"{where}.{key}", "is required")
+            return default
+        v = d[key]
+        top = MAX_ABS if high is None else high
+        x = _within(v, MAX_ABS)
+        if x is None or x != int(x) or not low <= x <= top:
+            raise self.err(
+                f"{where}.{key}", f"must be a whole number in {low}..{top:g}, got {_show(v)}"
+            )
+        return int(x)
+
+    def flag(self, d: Mapping[str, Any], key: str, where: str, default: bool) -> bool:
+        v = d.get(key)
+        if v is None:
+            return default
+        if not isinstance(v, bool):
+            raise self.err(f"{where}.{key}", f"must be true or false, got {_show(v)}")
+        return v
+
+    def text(self, v: Any, where: str, default: str) -> str:
+        if v is None:
+            return default
+        if not isinstance(v, str) or len(v) > MAX_TEXT:
+            raise self.err(where, f"must be text of at most {MAX_TEXT} characters, got {_show(v)}")
+        return v
+
+    def ref(self, v: Any, where: str, names: Iterable[str], what: str) -> str:
+        """``v`` is the name of one of ``names`` (a robot, an object...)."""
+        have = sorted(names)
+        if not isinstance(v, str) or v not in have:
+            listed = ", ".join(have[:20]) + (", ..." if len(have) > 20 else "")
+            raise self.err(where, f"no {what} named {_show(v)} (have: {listed or 'none'})")
+        return v
+
+    def vector(
+        self, v: Any, n: int | tuple[int, ...], where: str, limit: float = MAX_ABS
+    ) -> list[float]:
+        """A list of ``n`` numbers, each within +-``limit``."""
         ns = (n,) if isinstance(n, int) else n
         if not isinstance(v, list | tuple) or len(v) not in ns:
             raise self.err(
-                where, f"expected a list of {' or '.join(map(str, ns))} numbers, got {v!r}"
+                where, f"expected a list of {' or '.join(map(str, ns))} numbers, got {_show(v)}"
             )
         out = []
         for x in v:
-            if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
-                raise self.err(where, f"expected numbers, got {x!r}")
-            out.append(float(x))
+            f = _within(x, limit)
+            if f is None:
+                raise self.err(
+                    where, f"expected numbers between {-limit:g} and {limit:g}, got {_show(x)}"
+                )
+            out.append(f)
         return out
 
     def color(self, v: Any, where: str, default: BGR) -> BGR:
@@ -497,20 +670,22 @@ class _Ctx:
             key = v.strip().lower().replace(" ", "").replace("_", "")
             if key in COLORS:
                 return COLORS[key]
-            raise self.err(where, f"unknown colour {v!r}; use [r, g, b] or one of {sorted(COLORS)}")
+            raise self.err(
+                where, f"unknown colour {_show(v)}; use [r, g, b] or one of {sorted(COLORS)}"
+            )
         rgb = self.vector(v, 3, where)
         if any(not 0 <= c <= 255 for c in rgb):
-            raise self.err(where, f"colour components must be 0..255, got {v!r}")
+            raise self.err(where, f"colour components must be 0..255, got {_show(v)}")
         return (round(rgb[2]), round(rgb[1]), round(rgb[0]))
 
     def path(self, v: Any, where: str) -> Path:
-        if not isinstance(v, str):
-            raise self.err(where, f"expected a file path, got {v!r}")
+        if not isinstance(v, str) or not v or "\0" in v:
+            raise self.err(where, f"expected a file path, got {_show(v)}")
         p = Path(v).expanduser()
         if not p.is_absolute() and self.base_dir is not None:
             p = self.base_dir / p
         if not p.is_file():
-            raise self.err(where, f"file {p} does not exist")
+            raise self.err(where, f"file {_show(str(p))} does not exist")
         return p
 
 
@@ -561,12 +736,18 @@ def _path_mode(ctx: _Ctx, v: Any, where: str, default: PathMode) -> PathMode:
 
 
 def _named(
-    ctx: _Ctx, data: Any, key: str, keys: str | None = None
+    ctx: _Ctx, data: Any, key: str, keys: str | None = None, most: int = MAX_BODIES
 ) -> list[tuple[str, dict[str, Any]]]:
+    """The entries of a ``NAME: {...}`` section (at most ``most``, checked before any is
+    read: a file of 20,000 walls is refused at once)."""
     d = ctx.mapping(data, key)
+    if len(d) > most:
+        raise ctx.err(key, f"{len(d)} entries, at most {most}")
     out = []
     for name, spec in d.items():
-        check_name(ctx.source, key, str(name))
+        # an integer key (robots: {1: ...}) is a name; a list, a float or null is not
+        shown = str(name) if isinstance(name, int) and not isinstance(name, bool) else name
+        check_name(ctx.source, key, shown)
         out.append((str(name), ctx.mapping(spec, f"{key}.{name}", keys)))
     return out
 
@@ -583,7 +764,7 @@ def _box(ctx: _Ctx, name: str, s: dict[str, Any], where: str, color: BGR) -> Box
         yaw=math.radians(ctx.number(s, "yaw_deg", where, 0.0)),
         z0=ctx.number(s, "z", where, 0.0, nonneg=True),
         color=ctx.color(s.get("color"), f"{where}.color", color),
-        collidable=bool(s.get("collidable", True)),
+        collidable=ctx.flag(s, "collidable", where, True),
     )
 
 
@@ -622,43 +803,58 @@ def _camera_model(ctx: _Ctx, d: Any, where: str) -> CameraModel:
         )
     s = ctx.mapping(d, where, "width height hfov_deg K dist model file")
     if "file" in s:
-        model = CameraModel.load(ctx.path(s["file"], f"{where}.file"))
+        try:
+            model = CameraModel.load(ctx.path(s["file"], f"{where}.file"))
+        except MarkerServoError as exc:
+            if isinstance(exc, SceneError):
+                raise
+            raise ctx.err(f"{where}.file", str(exc)) from None
         if model.width is None or model.height is None:
             if "width" in s and "height" in s:
-                model = model.with_size(
-                    int(ctx.number(s, "width", where, positive=True, at_most=MAX_IMAGE_SIDE)),
-                    int(ctx.number(s, "height", where, positive=True, at_most=MAX_IMAGE_SIDE)),
-                )
+                model = model.with_size(*_image_size(ctx, s, where))
             else:
                 raise ctx.err(where, "the calibration file has no image size; add width, height")
         return model
     if "width" not in s or "height" not in s:
         raise ctx.err(where, "missing intrinsics: width and height are required")
-    w = int(ctx.number(s, "width", where, positive=True, at_most=MAX_IMAGE_SIDE))
-    h = int(ctx.number(s, "height", where, positive=True, at_most=MAX_IMAGE_SIDE))
+    w, h = _image_size(ctx, s, where)
+    kind = s.get("model", "plumb_bob")
+    if kind not in ("plumb_bob", "fisheye"):
+        raise ctx.err(f"{where}.model", f"must be plumb_bob or fisheye, got {_show(kind)}")
+    dist = s.get("dist")
     try:
         if "hfov_deg" in s:
-            m = CameraModel.from_fov(w, h, ctx.number(s, "hfov_deg", where, positive=True))
-            dist = s.get("dist")
-            if dist is not None or s.get("model", "plumb_bob") != "plumb_bob":
+            hfov = ctx.number(s, "hfov_deg", where, positive=True)
+            if hfov >= 180:
+                raise ctx.err(f"{where}.hfov_deg", f"must be below 180 degrees, got {hfov:g}")
+            m = CameraModel.from_fov(w, h, hfov)
+            if dist is not None or kind != "plumb_bob":
                 m = CameraModel(
                     m.K, np.asarray(ctx.vector(dist or [0, 0, 0, 0], (4, 5, 8), f"{where}.dist")),
-                    w, h, s.get("model", "plumb_bob"),
+                    w, h, kind,
                 )  # fmt: skip
             return m
         if "K" in s:
-            kv = ctx.vector(s["K"], (4, 9), f"{where}.K")
+            kv = ctx.vector(s["K"], (4, 9), f"{where}.K", limit=MAX_FOCAL)
             K = (
                 np.array([[kv[0], 0, kv[2]], [0, kv[1], kv[3]], [0, 0, 1.0]])
                 if len(kv) == 4
                 else np.array(kv).reshape(3, 3)
             )
-            dist = s.get("dist")
             dv = np.asarray(ctx.vector(dist, (4, 5, 8), f"{where}.dist")) if dist else np.zeros(0)
-            return CameraModel(K, dv, w, h, s.get("model", "plumb_bob"))
+            return CameraModel(K, dv, w, h, kind)
     except MarkerServoError as exc:
+        if isinstance(exc, SceneError):
+            raise  # names the scene and the field already
         raise ctx.err(where, str(exc)) from None
     raise ctx.err(where, "missing intrinsics: give hfov_deg, K (fx, fy, cx, cy or 3x3) or file")
+
+
+def _image_size(ctx: _Ctx, s: Mapping[str, Any], where: str) -> tuple[int, int]:
+    """``width`` and ``height``: whole pixels, each at most MAX_IMAGE_SIDE."""
+    w = ctx.integer(s, "width", where, low=1, high=MAX_IMAGE_SIDE)
+    h = ctx.integer(s, "height", where, low=1, high=MAX_IMAGE_SIDE)
+    return w, h
 
 
 def _robot_spec(scene: Scene, robot: str) -> RobotTypeSpec:
@@ -668,8 +864,11 @@ def _robot_spec(scene: Scene, robot: str) -> RobotTypeSpec:
 
 def _robot_marker_default(mount: Mapping[str, Any], robot_names: set[str]) -> bool:
     """``mount: {robot: NAME}`` with no pose: the robot type's own marker mount."""
-    return mount.get("robot") in robot_names and not any(
-        k in mount for k in ("pose", "upright", "flat")
+    robot = mount.get("robot")
+    return (
+        isinstance(robot, str)
+        and robot in robot_names
+        and not any(k in mount for k in ("pose", "upright", "flat"))
     )
 
 
@@ -698,7 +897,12 @@ def _camera_pose(ctx: _Ctx, s: dict[str, Any], where: str, onboard: bool) -> Mat
         raise ctx.err(where, "a fixed camera needs position: [x, y, z] and look_at: [x, y, z]")
     pos = np.array(ctx.vector(s.get("position"), 3, f"{where}.position"))
     tgt = np.array(ctx.vector(s.get("look_at"), 3, f"{where}.look_at"))
-    return look_at(pos, tgt, math.radians(ctx.number(s, "roll_deg", where, 0.0)))
+    try:
+        return look_at(pos, tgt, math.radians(ctx.number(s, "roll_deg", where, 0.0)))
+    except SceneError as exc:
+        if exc.source == ctx.source:
+            raise
+        raise ctx.err(f"{where}.look_at", f"{exc}; look at another point") from None
 
 
 def look_at(position: Mat, target: Mat, roll: float = 0.0) -> Mat:
@@ -733,23 +937,21 @@ def _effects(ctx: _Ctx, d: Any, where: str) -> Effects:
         "lighting_swing",
         "lighting_period",
     }
-    bad = set(s) - known
+    bad = sorted(str(k) for k in set(s) - known)
     if bad:
-        raise ctx.err(where, f"unknown effect(s) {sorted(bad)}; known: {sorted(known)}")
+        raise ctx.err(where, f"unknown effect(s) {_show(bad)}; known: {sorted(known)}")
     try:
         jq = s.get("jpeg_quality")
         return Effects(
-            noise_sigma=ctx.number(s, "noise_sigma", where, 0.0, nonneg=True),
-            brightness=ctx.number(s, "brightness", where, 0.0),
-            contrast=ctx.number(s, "contrast", where, 1.0, positive=True),
-            gamma=ctx.number(s, "gamma", where, 1.0, positive=True),
-            exposure=ctx.number(s, "exposure", where, 0.0, nonneg=True),
-            blur_samples=int(
-                ctx.number(s, "blur_samples", where, 4.0, positive=True, at_most=MAX_BLUR_SAMPLES)
-            ),
-            jpeg_quality=None if jq is None else int(ctx.number(s, "jpeg_quality", where)),
-            lighting_swing=ctx.number(s, "lighting_swing", where, 0.0, nonneg=True),
-            lighting_period=ctx.number(s, "lighting_period", where, 30.0, positive=True),
+            noise_sigma=ctx.number(s, "noise_sigma", where, 0.0, nonneg=True, at_most=255),
+            brightness=ctx.number(s, "brightness", where, 0.0, at_least=-255, at_most=255),
+            contrast=ctx.number(s, "contrast", where, 1.0, positive=True, at_most=100),
+            gamma=ctx.number(s, "gamma", where, 1.0, positive=True, at_most=10),
+            exposure=ctx.number(s, "exposure", where, 0.0, nonneg=True, at_most=MAX_EXPOSURE),
+            blur_samples=ctx.integer(s, "blur_samples", where, 4, high=MAX_BLUR_SAMPLES),
+            jpeg_quality=None if jq is None else ctx.integer(s, "jpeg_quality", where, high=100),
+            lighting_swing=ctx.number(s, "lighting_swing", where, 0.0, nonneg=True, at_most=255),
+            lighting_period=ctx.number(s, "lighting_period", where, 30.0, at_least=0.1),
         )
     except MarkerServoError as exc:
         if isinstance(exc, SceneError) and exc.source == ctx.source:
@@ -765,25 +967,28 @@ def _marker(
         raw, where, "id size dictionary quiet_cells pose upright flat mount motion face offset"
     )
     if "id" not in m or isinstance(m["id"], bool) or not isinstance(m["id"], int):
-        raise ctx.err(f"{where}.id", f"a marker needs an integer id, got {m.get('id')!r}")
+        raise ctx.err(f"{where}.id", f"a marker needs an integer id, got {_show(m.get('id'))}")
+    dictionary = m.get("dictionary", "DICT_5X5_250")
+    if not isinstance(dictionary, str):
+        raise ctx.err(f"{where}.dictionary", f"expected a dictionary name, got {_show(dictionary)}")
     try:
-        dname = canonical_dictionary_name(str(m.get("dictionary", "DICT_5X5_250")))
+        dname = canonical_dictionary_name(dictionary)
     except MarkerServoError as exc:
         raise ctx.err(f"{where}.dictionary", str(exc)) from None
     mid = int(m["id"])
     n = dictionary_size(dname)
     if not 0 <= mid < n:
-        raise ctx.err(f"{where}.id", f"marker id {mid} is not in {dname} (ids 0..{n - 1})")
+        raise ctx.err(f"{where}.id", f"marker id {_show(mid)} is not in {dname} (ids 0..{n - 1})")
     if mid in seen:
         raise ctx.err(f"{where}.id", f"marker id {mid} is already used by {seen[mid]}")
     seen[mid] = where
-    size = ctx.number(m, "size", where, positive=True)
-    quiet = ctx.number(m, "quiet_cells", where, 1.0, nonneg=True)
+    size = ctx.number(m, "size", where, positive=True, at_most=MAX_MARKER_SIZE)
+    quiet = ctx.number(m, "quiet_cells", where, 1.0, nonneg=True, at_most=MAX_QUIET_CELLS)
     mount: str | None = obj
     if obj is not None:
         face = m.get("face", "-x")
-        if face not in _FACES:
-            raise ctx.err(f"{where}.face", f"must be one of {sorted(_FACES)}, got {face!r}")
+        if not isinstance(face, str) or face not in _FACES:
+            raise ctx.err(f"{where}.face", f"must be one of {sorted(_FACES)}, got {_show(face)}")
         off = ctx.vector(m.get("offset", [0, 0]), 2, f"{where}.offset")
         box = next(b for b in scene.objects if b.name == obj)
         T = face_pose(box, face, (off[0], off[1]))
@@ -791,9 +996,7 @@ def _marker(
         src = m
         if "mount" in m:
             mm = ctx.mapping(m["mount"], f"{where}.mount", "robot object pose upright flat")
-            mount = mm.get("robot") or mm.get("object")
-            if mount not in robot_names and mount not in {o.name for o in scene.objects}:
-                raise ctx.err(f"{where}.mount", f"no robot or object named {mount!r}")
+            mount = _mount_name(ctx, scene, mm, f"{where}.mount")
             src = mm
             where = f"{where}.mount"
         if _robot_marker_default(src, robot_names):
@@ -813,23 +1016,32 @@ def _marker(
             path.append(v if len(v) == 3 else [v[0], v[1], z0])
         spec.motion = MarkerMotion(
             np.array(path),
-            ctx.number(mo, "speed", f"{where}.motion", positive=True),
+            ctx.number(mo, "speed", f"{where}.motion", positive=True, at_most=MAX_SPEED),
             _path_mode(ctx, mo.get("mode"), f"{where}.motion.mode", "pingpong"),
         )
         face = mo.get("face")
         if face is not None:
-            if face not in robot_names:
-                raise ctx.err(f"{where}.motion.face", f"no robot named {face!r}")
-            spec.motion.face = str(face)
+            spec.motion.face = ctx.ref(face, f"{where}.motion.face", robot_names, "robot")
     return spec
+
+
+def _mount_name(ctx: _Ctx, scene: Scene, mm: Mapping[str, Any], where: str) -> str:
+    """The robot or object a ``mount:`` names (exactly one of ``robot:``, ``object:``)."""
+    kinds = [k for k in ("robot", "object") if mm.get(k) is not None]
+    if len(kinds) != 1:
+        raise ctx.err(where, "give exactly one of robot: NAME or object: NAME")
+    names = (
+        [r.name for r in scene.robots] if kinds[0] == "robot" else [o.name for o in scene.objects]
+    )
+    return ctx.ref(mm[kinds[0]], f"{where}.{kinds[0]}", names, kinds[0])
 
 
 def _check_top_keys(ctx: _Ctx, data: Mapping[str, Any]) -> None:
     """Raise for top-level keys a scene does not have (typos)."""
-    unknown = set(data) - _TOP_KEYS
+    unknown = sorted(str(k)[:80] for k in set(data) - _TOP_KEYS)
     if unknown:
         raise ctx.err(
-            ", ".join(sorted(unknown)),
+            ", ".join(unknown[:5]) + (", ..." if len(unknown) > 5 else ""),
             f"unknown key(s); a scene has {', '.join(sorted(_TOP_KEYS))}",
         )
 
@@ -851,6 +1063,10 @@ def _floor(ctx: _Ctx, fl: Mapping[str, Any]) -> FloorSpec:
     floor = FloorSpec(color=ctx.color(fl.get("color"), "floor.color", (150, 160, 165)))
     if ext is not None:
         e = ctx.vector(ext, 4, "floor.extent")
+        if not (e[0] < e[2] and e[1] < e[3]):
+            raise ctx.err(
+                "floor.extent", f"must be [x0, y0, x1, y1] with x0 < x1, y0 < y1, got {e}"
+            )
         floor.extent = (e[0], e[1], e[2], e[3])
     if "texture" in fl:
         floor.texture = _floor_texture(ctx, fl["texture"])
@@ -861,8 +1077,8 @@ def _room(ctx: _Ctx, raw: Any) -> tuple[list[WallSpec], tuple[float, float, floa
     """The four boundary walls of ``room:`` and the floor extent it implies (0.5 m margin)."""
     r = ctx.mapping(raw, "room", "size center wall_height wall_color")
     size = ctx.vector(r.get("size"), 2, "room.size")
-    if min(size) <= 0:
-        raise ctx.err("room.size", f"must be positive, got {size}")
+    if min(size) < 0.01:
+        raise ctx.err("room.size", f"must be at least 0.01 m each way, got {size}")
     cx, cy = ctx.vector(r.get("center", [0, 0]), 2, "room.center")
     hgt = ctx.number(r, "wall_height", "room", 0.5, positive=True)
     col = ctx.color(r.get("wall_color"), "room.wall_color", (200, 205, 210))
@@ -894,7 +1110,7 @@ def _robot_path(ctx: _Ctx, s: dict[str, Any], w: str) -> tuple[Mat, float, PathM
     if not isinstance(pts, list) or len(pts) < 2:
         raise ctx.err(f"{w}.path", "give a list of at least two [x, y] waypoints")
     path = np.array([ctx.vector(p, 2, f"{w}.path[{i}]") for i, p in enumerate(pts)])
-    speed = ctx.number(s, "path_speed", w, 0.1, positive=True)
+    speed = ctx.number(s, "path_speed", w, 0.1, positive=True, at_most=MAX_SPEED)
     return path, speed, _path_mode(ctx, s.get("path_mode"), f"{w}.path_mode", "loop")
 
 
@@ -902,29 +1118,33 @@ def _robot(ctx: _Ctx, name: str, s: dict[str, Any]) -> RobotSpec:
     """One entry of ``robots:``: type, pose, path, noise, limits and colour."""
     w = f"robots.{name}"
     typ = s.get("type")
-    if typ not in ROBOT_MODELS:
+    if not isinstance(typ, str) or typ not in ROBOT_MODELS:
         raise ctx.err(
             f"{w}.type",
-            f"unknown robot type {typ!r}; valid types: {', '.join(sorted(ROBOT_MODELS))}",
+            f"unknown robot type {_show(typ)}; valid types: {', '.join(sorted(ROBOT_MODELS))}",
         )
     pose = ctx.vector(s.get("pose", [0, 0, 0]), 3, f"{w}.pose")
     rs = RobotSpec(name, str(typ), pose[0], pose[1], math.radians(pose[2]))
     if s.get("path") is not None:
         rs.path, rs.path_speed, rs.path_mode = _robot_path(ctx, s, w)
     noise = ctx.mapping(s.get("noise"), f"{w}.noise", "slip odom_drift odom_scale")
-    rs.slip_noise = ctx.number(noise, "slip", f"{w}.noise", 0.0, nonneg=True)
-    rs.odom_noise = ctx.number(noise, "odom_drift", f"{w}.noise", 0.0, nonneg=True)
+    # relative standard deviations: 1 is already 100 % of the speed
+    rs.slip_noise = ctx.number(noise, "slip", f"{w}.noise", 0.0, nonneg=True, at_most=1)
+    rs.odom_noise = ctx.number(noise, "odom_drift", f"{w}.noise", 0.0, nonneg=True, at_most=1)
     if "odom_scale" in noise:
         k = ctx.vector(noise["odom_scale"], 3, f"{w}.noise.odom_scale")
         if not all(0.5 <= v <= 1.5 for v in k):
             raise ctx.err(f"{w}.noise.odom_scale", f"each factor must be in 0.5..1.5, got {k}")
         rs.odom_scale = (k[0], k[1], k[2])
-    lim = ctx.mapping(s.get("limits"), f"{w}.limits")
+    lim = ctx.mapping(s.get("limits"), f"{w}.limits", " ".join(sorted(LIMIT_NAMES)))
+    rs.limits = {
+        str(k): ctx.number(lim, str(k), f"{w}.limits", positive=True, at_most=MAX_SPEED)
+        for k in lim
+    }
     try:
-        ROBOT_MODELS[rs.type].with_limits(lim)
+        ROBOT_MODELS[rs.type].with_limits(rs.limits)
     except MarkerServoError as exc:
         raise ctx.err(f"{w}.limits", str(exc)) from None
-    rs.limits = {k: float(v) for k, v in lim.items()}
     if s.get("color") is not None:
         rs.color = ctx.color(s.get("color"), f"{w}.color", (60, 60, 60))
     return rs
@@ -943,6 +1163,10 @@ def _marker_entries(
         if not isinstance(lst, list):
             raise ctx.err(f"{w}.markers", "expected a list of markers")
         entries += [(f"{w}.markers[{i}]", m, oname) for i, m in enumerate(lst)]
+        if len(entries) > MAX_MARKERS:
+            break
+    if len(entries) > MAX_MARKERS:  # before any is read: a list of 20,000 is refused at once
+        raise ctx.err("markers", f"more than {MAX_MARKERS} markers (objects' included)")
     return entries
 
 
@@ -952,8 +1176,8 @@ def _camera(
     """One entry of ``cameras:``: robot, intrinsics, pose (or the robot type's), timing, effects."""
     w = f"cameras.{name}"
     robot = s.get("robot")
-    if robot is not None and robot not in robot_names:
-        raise ctx.err(f"{w}.robot", f"no robot named {robot!r} (have {sorted(robot_names)})")
+    if robot is not None:
+        robot = ctx.ref(robot, f"{w}.robot", robot_names, "robot")
     model = _camera_model(ctx, s.get("intrinsics"), f"{w}.intrinsics")
     model = CameraModel(model.K, model.dist, model.width, model.height, model.model, name)
     default = None if robot is None or "mount" in s else _robot_spec(scene, str(robot)).camera
@@ -964,8 +1188,8 @@ def _camera(
             _camera_pose(ctx, s, w, robot is not None) if default is None else default.T_base_cam()
         ),
         robot=None if robot is None else str(robot),
-        fps=ctx.number(s, "fps", w, 30.0, positive=True, at_most=MAX_FPS),
-        latency=ctx.number(s, "latency", w, 0.0, nonneg=True),
+        fps=ctx.number(s, "fps", w, 30.0, at_least=MIN_FPS, at_most=MAX_FPS),
+        latency=ctx.number(s, "latency", w, 0.0, nonneg=True, at_most=MAX_LATENCY),
         effects=_effects(ctx, s.get("effects"), f"{w}.effects"),
     )
 
@@ -976,9 +1200,10 @@ def validate(
     """Turn a scene mapping (parsed YAML) into a checked ``Scene``."""
     ctx = _Ctx(source, base_dir)
     _check_top_keys(ctx, data)
-    scene = Scene(name=str(data.get("name", Path(source).stem)), source=source)
+    scene = Scene(name=ctx.text(data.get("name"), "name", Path(source).stem), source=source)
+    ctx.text(data.get("description"), "description", "")
     scene.physics_hz = ctx.number(
-        data, "physics_hz", "scene", 100.0, positive=True, at_most=MAX_PHYSICS_HZ
+        data, "physics_hz", "scene", 100.0, at_least=MIN_PHYSICS_HZ, at_most=MAX_PHYSICS_HZ
     )
     scene.background_color = ctx.color(data.get("background"), "background", (90, 90, 90))
 
@@ -1002,9 +1227,14 @@ def validate(
         scene.objects.append(_box(ctx, name, s, w, COLORS["wood"]))
         object_markers.append((name, s.get("markers") or [], w))
 
-    for name, s in _named(ctx, data.get("robots"), "robots", _ROBOT_KEYS):
+    for name, s in _named(ctx, data.get("robots"), "robots", _ROBOT_KEYS, MAX_ROBOTS):
         scene.robots.append(_robot(ctx, name, s))
-        if s.get("controlled"):
+        if ctx.flag(s, "controlled", f"robots.{name}", False):
+            if scene.controlled is not None:
+                raise ctx.err(
+                    f"robots.{name}.controlled",
+                    f"robots.{scene.controlled} is controlled already; mark one robot",
+                )
             scene.controlled = name
 
     seen: dict[int, str] = {}
@@ -1012,11 +1242,12 @@ def validate(
         scene.markers.append(_marker(ctx, scene, raw, where, obj, seen))
     robot_names = {r.name for r in scene.robots}
 
-    for name, s in _named(ctx, data.get("cameras"), "cameras", _CAMERA_KEYS):
+    for name, s in _named(ctx, data.get("cameras"), "cameras", _CAMERA_KEYS, MAX_CAMERAS):
         scene.cameras.append(_camera(ctx, scene, name, s, robot_names))
     if data.get("controlled") is not None:
-        scene.controlled = str(data["controlled"])
+        scene.controlled = ctx.ref(data["controlled"], "controlled", robot_names, "robot")
     if data.get("primary_camera") is not None:
-        scene.primary_camera = str(data["primary_camera"])
+        cams = [c.name for c in scene.cameras]
+        scene.primary_camera = ctx.ref(data["primary_camera"], "primary_camera", cams, "camera")
     scene.check()
     return scene
