@@ -197,6 +197,9 @@ def _make_command(behavior: str) -> Any:
                 view=view,
                 record=record,
             )
+            from markerservo.sim.scene import load_scene
+
+            load_scene(cfg.scene)  # a bad scene too is one line before the progress bar
             m = run_and_report(cfg)
         except KeyboardInterrupt:  # before the run started, or once its directory was done
             _report_interrupt(out or Path("runs") / behavior)
