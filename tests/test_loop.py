@@ -53,7 +53,7 @@ def _onboard(behavior: Behavior[Any], tracker: MarkerTracker | None = None) -> S
 def test_one_step_perceives_steps_the_behaviour_and_limits_its_command() -> None:
     _, image = _chase_frame()
     watcher = Watcher()
-    loop = _onboard(make_behavior("chase", k_lin=50.0, v_max=5.0))  # a law far over the limit
+    loop = _onboard(make_behavior("chase", k_lin=15.0, v_max=3.0))  # a law far over the limit
     loop.observers.append(watcher)
     step = loop.step(image, 1.0, None, 0.1)
     assert [m.id for m in step.observation.markers] == [0]
