@@ -107,7 +107,7 @@ def test_round_trip_is_exact(tmp_path: Path, ext: str, model: str, dist: np.ndar
     assert_same(back, cam)
 
 
-@pytest.mark.parametrize("ext", [".yaml", ".yml", ".xml", ".json", ".mat"])
+@pytest.mark.parametrize("ext", [".yml", ".xml", ".json", ".mat"])
 def test_round_trip_without_size(tmp_path: Path, ext: str) -> None:
     cam = CameraModel(K_TEST, DIST5)
     path = tmp_path / f"cam{ext}"
@@ -115,6 +115,12 @@ def test_round_trip_without_size(tmp_path: Path, ext: str) -> None:
     back = CameraModel.load(path)
     assert back.width is None and back.height is None
     assert_same(back, cam)
+
+
+def test_ros_refuses_a_model_without_size_instead_of_writing_zero(tmp_path: Path) -> None:
+    with pytest.raises(MarkerServoError, match=r"cam\.yaml: ROS camera_info needs the image size"):
+        save_camera(CameraModel(K_TEST, DIST5), tmp_path / "cam.yaml")
+    assert not (tmp_path / "cam.yaml").exists()
 
 
 def test_extension_picks_the_format(tmp_path: Path) -> None:
@@ -187,7 +193,7 @@ def test_matlab_save_uses_matlab_conventions(tmp_path: Path) -> None:
 
 
 def test_save_errors(tmp_path: Path) -> None:
-    cam = CameraModel(K_TEST, DIST5)
+    cam = CameraModel(K_TEST, DIST5, 640, 480)
     with pytest.raises(MarkerServoError, match=r"c\.txt.*extension"):
         save_camera(cam, tmp_path / "c.txt")
     with pytest.raises(MarkerServoError, match="does not exist"):
@@ -348,10 +354,11 @@ def test_yaml_with_other_distortion_names_is_not_silently_undistorted(tmp_path: 
     plain = "cameraMatrix: [300, 0, 320, 0, 300, 240, 0, 0, 1]\ndistCoeffs: [0.1, 0.2, 0, 0, 0]\n"
     cam, info = read_camera(write(tmp_path, "b.yaml", plain))
     assert info.format == "opencv-yaml" and cam.dist.tolist() == [0.1, 0.2, 0, 0, 0]
-    # no coefficients at all is allowed (none), and said
+    # an ost.yaml without coefficients was cut short (ROS writes zeros for none): refused,
+    # not read as a lens without distortion
     text = OST_YAML[: OST_YAML.index("distortion_coefficients")]
-    cam, info = read_camera(write(tmp_path, "c.yaml", text))
-    assert not cam.dist.any() and "assumed none" in info.detail
+    with pytest.raises(MarkerServoError, match=r"c\.yaml: has no distortion_coefficients .*cut"):
+        read_camera(write(tmp_path, "c.yaml", text))
 
 
 def test_opencv_resolution_written_as_size(tmp_path: Path) -> None:
@@ -847,3 +854,244 @@ def test_matlab_v5_declared_dimensions_are_bounded(tmp_path: Path) -> None:
     path = write(tmp_path, "cells.mat", header + b"IM" + cell)
     with pytest.raises(MarkerServoError, match=r"cells\.mat: .*20000000 elements"):
         read_camera(path)
+
+
+# --- issue 13: lossless round trips, truncated files, sizes, hostile paths ---------------
+
+NAMES = [
+    "", "front", "front camera: left", "123", "1.50", "0x1F", "010", "yes", "null", "~", "on",
+    ".inf", "NaN", "1e-05", 'a"b', "a'b", "back\\slash", "new\nline", "tab\tx", "  spaced  ",
+    "#hash", "ünï", "😀", "[x], {y}", "&anchor *alias !tag", "<xml> & more", "\x1b[2J\x07",
+    "\x9b\u2028\ufeff", '"quoted"', "x" * 300,
+]  # fmt: skip
+MODELS = {
+    "plumb_bob4": ("plumb_bob", DIST5[:4]),
+    "plumb_bob5": ("plumb_bob", DIST5),
+    "rational8": ("plumb_bob", DIST8),
+    "rational8-zero-k4k6": ("plumb_bob", np.array([*DIST5, 0.0, 0.0, 0.0])),
+    "fisheye": ("fisheye", DIST4_FISHEYE),
+}
+
+
+def _writable(ext: str, model: str, dist: np.ndarray) -> bool:
+    # MATLAB has no fisheye and no k4..k6 (saving those is refused, tested above)
+    return ext != ".mat" or (model == "plumb_bob" and not np.any(dist[5:]))
+
+
+@pytest.mark.parametrize("ext", [".yaml", ".yml", ".xml", ".json", ".mat"])
+def test_every_writable_format_round_trips_everything(tmp_path: Path, ext: str) -> None:
+    """Model, K, the distortion vector as it was (4, 5 or 8 values), size and name, for
+    names YAML would retype (yes, 010, 1.50), quote, escape or fold, through each writer."""
+    checked = 0
+    for label, (model, dist) in MODELS.items():
+        for size in ((1280, 720), (None, None)):
+            for name in NAMES:
+                if not _writable(ext, model, dist) or (ext == ".yaml" and size[0] is None):
+                    continue
+                cam = CameraModel(K_TEST, dist, *size, model, name)  # type: ignore[arg-type]
+                path = tmp_path / f"c{ext}"
+                save_camera(cam, path)
+                back = load_camera(path)
+                what = f"{label} {size} {name!r}"
+                assert back.model == cam.model and back.name == cam.name, what
+                assert (back.width, back.height) == size, what
+                np.testing.assert_array_equal(back.K, cam.K, err_msg=what)
+                assert back.dist.shape == cam.dist.shape, what
+                np.testing.assert_array_equal(back.dist, cam.dist, err_msg=what)
+                checked += 1
+    assert checked >= 2 * len(NAMES) * (3 if ext == ".mat" else 5) // (2 if ext == ".yaml" else 1)
+
+
+def test_matlab_keeps_the_opencv_vector_only_when_it_is_matlabs_lens(tmp_path: Path) -> None:
+    s = {
+        "K": _matlab_K(500, 501, 321, 241),
+        "RadialDistortion": np.array([[0.1, -0.2]]),
+        "TangentialDistortion": np.array([[0.0, 0.0]]),
+        "OpenCVDistortion": np.array([[0.3, -0.2, 0.0, 0.0]]),  # edited: not the same lens
+    }
+    scipy.io.savemat(tmp_path / "s.mat", {"calib": s})
+    np.testing.assert_array_equal(load_camera(tmp_path / "s.mat").dist, [0.1, -0.2, 0, 0, 0])
+
+
+def _cuts(text: str) -> list[str]:
+    """``text`` cut after each line, and in the middle of each line."""
+    lines = text.splitlines(keepends=True)
+    out = []
+    for i in range(1, len(lines)):
+        out.append("".join(lines[:i]))
+        out.append("".join(lines[:i]) + lines[i][: len(lines[i]) // 2])
+    return out
+
+
+@pytest.mark.parametrize("ext", [".yaml", ".yml", ".xml", ".json"])
+def test_a_file_cut_short_is_refused_never_read_as_another_camera(tmp_path: Path, ext: str) -> None:
+    """Our own files cut anywhere: refused, or (cut in the trailing R/P blocks) the very
+    same camera. Never zero distortion, a distortion list cut short, or a lost name."""
+    cam = CameraModel(K_TEST, DIST5, 1280, 720, name="front")
+    save_camera(cam, tmp_path / f"full{ext}")
+    text = (tmp_path / f"full{ext}").read_text()
+    refused = 0
+    for i, cut in enumerate(_cuts(text)):
+        path = write(tmp_path, f"cut{i}{ext}", cut)
+        try:
+            back = load_camera(path)
+        except MarkerServoError as exc:
+            assert str(exc).startswith(f"{path}: ") and "\n" not in str(exc)
+            refused += 1
+            continue
+        assert_same(back, cam)
+        assert back.name == cam.name, cut
+    assert refused > 10
+
+
+def test_a_camera_info_message_cut_short_is_refused(tmp_path: Path) -> None:
+    msg = (
+        "header:\n  frame_id: cam\nheight: 720\nwidth: 1280\ndistortion_model: plumb_bob\n"
+        "d:\n- 0.1\n- -0.2\n- 0.001\n- 0.002\n- 0.03\n"
+        "k:\n- 600.0\n- 0.0\n- 640.0\n- 0.0\n- 600.0\n- 360.0\n- 0.0\n- 0.0\n- 1.0\n"
+    )
+    full = load_camera(write(tmp_path, "msg.yaml", msg))
+    for i, cut in enumerate(_cuts(msg)):
+        path = write(tmp_path, f"cut{i}.yaml", cut)
+        try:
+            back = load_camera(path)
+        except MarkerServoError:
+            continue
+        assert_same(back, full)  # only a cut inside the last "1.0" can still be the camera
+    with pytest.raises(
+        MarkerServoError, match=r"no\.yaml: .*CameraInfo has no d \(is the file cut short"
+    ):
+        load_camera(
+            write(
+                tmp_path,
+                "no.yaml",
+                msg.replace("d:\n- 0.1\n- -0.2\n- 0.001\n- 0.002\n- 0.03\n", ""),
+            )
+        )
+    no_dist = msg.replace("d:\n- 0.1\n- -0.2\n- 0.001\n- 0.002\n- 0.03\n", "d: []\n")
+    assert not load_camera(write(tmp_path, "none.yaml", no_dist)).distorted
+
+
+def test_opencv_naming_a_model_without_coefficients_is_cut_short(tmp_path: Path) -> None:
+    text = "%YAML:1.0\ndistortion_model: plumb_bob\ncameraMatrix: [300, 0, 320, 0, 300, 240, 0, 0, 1]\n"
+    with pytest.raises(MarkerServoError, match=r"a\.yml: names a distortion model but has no"):
+        load_camera(write(tmp_path, "a.yml", text))
+    # a file with only K (no model named) is a lens without distortion, and says so
+    cam, info = read_camera(
+        write(tmp_path, "b.yml", "%YAML:1.0\nK: [300, 0, 320, 0, 300, 240, 0, 0, 1]\n")
+    )
+    assert not cam.distorted and "assumed none" in info.detail
+
+
+def test_matlab_without_radial_distortion_is_refused(tmp_path: Path) -> None:
+    scipy.io.savemat(tmp_path / "k.mat", {"K": _matlab_K(500, 501, 321, 241)})
+    with pytest.raises(MarkerServoError, match=r"k\.mat: .*no RadialDistortion \(is the file cut"):
+        load_camera(tmp_path / "k.mat")
+
+
+def test_opencv_yaml_strings_are_opencvs_not_yaml_11s(tmp_path: Path) -> None:
+    text = (
+        "%YAML:1.0\ncamera_name: yes\nK: [300, 0, 320, 0, 300, 240, 0, 0, 1]\nD: [0, 0, 0, 0, 0]\n"
+    )
+    assert load_camera(write(tmp_path, "a.yml", text)).name == "yes"
+
+
+def test_opencv_xml_control_characters_and_quotes_written_by_opencv(tmp_path: Path) -> None:
+    fs = cv2.FileStorage(str(tmp_path / "n.xml"), cv2.FILE_STORAGE_WRITE)
+    fs.write("camera_name", 'a "b"\x1b\n')
+    fs.write("cameraMatrix", K_TEST)
+    fs.write("dist_coeffs", DIST5)
+    fs.release()
+    assert "&#x1b;" in (tmp_path / "n.xml").read_text()  # XML 1.0 forbids it; OpenCV writes it
+    assert load_camera(tmp_path / "n.xml").name == 'a "b"\x1b\n'
+    bad = (
+        '<?xml version="1.0"?>\n<opencv_storage><camera_name>"open</camera_name></opencv_storage>\n'
+    )
+    with pytest.raises(MarkerServoError, match="unbalanced quote"):
+        load_camera(write(tmp_path, "q.xml", bad))
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("image_width: 640\nimage_height: 0\n", "stores the image width but not its height"),
+        ("image_height: 480\n", "stores the image height but not its width"),
+        (
+            "image_width: 1000000000000\nimage_height: 480\n",
+            "image_width is 1000000000000 pixels, not a plausible",
+        ),
+        (
+            "image_width: 100\nimage_height: 80\n",
+            r"principal point \(287\.493, 212\.516\) lies outside the 100x80",
+        ),
+    ],
+)
+def test_sizes_that_cannot_be_the_calibrations(tmp_path: Path, text: str, message: str) -> None:
+    body = OST_YAML.replace("image_width: 640\nimage_height: 480\n", text)
+    with pytest.raises(MarkerServoError, match=rf"c\.yaml: {message}"):
+        load_camera(write(tmp_path, "c.yaml", body))
+
+
+def test_paths_that_cannot_be_read_are_one_line_errors(tmp_path: Path) -> None:
+    import os
+
+    long_name = tmp_path / ("x" * 300 + ".yaml")
+    long_path = Path("/".join(["d" * 200] * 25)) / "c.yaml"
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)  # opening it would wait for a writer for ever
+    loop = tmp_path / "loop.yaml"
+    os.symlink(loop.name, loop)
+    for path, message in (
+        (long_name, "path is too long"),
+        (long_path, "path is too long"),
+        (fifo, "not a regular file"),
+        (loop, "cannot be opened"),
+    ):
+        with pytest.raises(MarkerServoError, match=message) as exc:
+            load_camera(path)
+        text = str(exc.value)
+        assert "\n" not in text and len(text) < 400, text  # a 5,000-character path is cut
+    with pytest.raises(MarkerServoError, match="path is too long"):
+        save_camera(CameraModel(K_TEST, DIST5, 640, 480), tmp_path / ("y" * 300 + ".json"))
+
+
+def test_deep_xml_is_one_line(tmp_path: Path) -> None:
+    deep = "<opencv_storage>" + "<a>" * 5000 + "1" + "</a>" * 5000 + "</opencv_storage>"
+    with pytest.raises(MarkerServoError, match=r"deep\.xml: XML is nested too deeply") as exc:
+        load_camera(write(tmp_path, "deep.xml", deep))
+    assert "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize(
+    ("offset", "value", "message"),
+    [
+        # the type of K's data element: 9 (miDOUBLE) -> 0x7009, which no MAT type is
+        (177, 0x70, "corrupt data element: type 28681, size 72"),
+        # K's array flags say "complex", but the file holds no imaginary part
+        (145, 0x08, "an array of class 6 with 4 parts, not the 5 its flags say"),
+        (145, 0x40, "array flags 0x4006 name no MATLAB class"),
+    ],
+)
+def test_matlab_v5_corruption_that_crashes_the_readers_is_refused(
+    tmp_path: Path, offset: int, value: int, message: str
+) -> None:
+    """scipy's and mat-io's v5 reader (shared Cython) index tables with these unchecked:
+    a segmentation fault, so the file is refused before they see it. In a child process,
+    so a regression fails this test instead of killing the test run."""
+    import subprocess
+    import sys
+
+    scipy.io.savemat(tmp_path / "k.mat", {"K": _matlab_K(500, 501, 321, 241)})
+    data = bytearray((tmp_path / "k.mat").read_bytes())
+    assert data[144] == 6 and data[176] == 9  # K's class (double), its data element's type
+    data[offset] = value
+    path = write(tmp_path, "bad.mat", bytes(data))
+    code = (
+        "import sys\nfrom markerservo.camera_files import load_camera\n"
+        "try:\n    load_camera(sys.argv[1])\nexcept Exception as exc:\n    print(exc)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, f"the reader crashed: {done.returncode} {done.stderr[-300:]}"
+    assert f"bad.mat: is not a readable MAT-file ({message})" in done.stdout

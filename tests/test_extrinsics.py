@@ -51,3 +51,44 @@ def test_bad_files_say_what_they_should_hold(tmp_path: Path, text: str, match: s
 def test_a_missing_file_is_named() -> None:
     with pytest.raises(CameraFileError, match=r"nowhere\.yaml not found"):
         load_extrinsics("nowhere.yaml")
+
+
+def test_yaml_aliases_are_refused_not_expanded(tmp_path: Path) -> None:
+    """A "billion laughs" file: 9 levels of 9 aliases (9^9 rows if expanded)."""
+    lines = ["a0: &a0 [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]"]
+    lines += [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 9)}]" for i in range(1, 10)]
+    p = tmp_path / "bomb.yaml"
+    p.write_text("\n".join(lines) + "\nT_world_cam: *a9\n")
+    with pytest.raises(CameraFileError, match=r"bomb\.yaml: YAML aliases .* not allowed"):
+        load_extrinsics(p)
+    with pytest.raises(CameraFileError, match="aliases"):
+        read_extrinsics(p)  # also when asked only whether the file has extrinsics
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        # libyaml stops at 1000 levels (not YAML then), Python's parser at the recursion limit
+        (
+            "T_world_cam: " + "[" * 5000 + "]" * 5000 + "\n",
+            "nested too deeply|holds no T_world_cam",
+        ),
+        ("T_world_cam: " + "[" * 990 + "]" * 990 + "\n", "nested too deeply|4x4 matrix"),
+        ("T_world_cam: [" + ", ".join(["1" + "0" * 400] * 16) + "]\n", "4x4 matrix"),
+    ],
+)
+def test_hostile_yaml_is_a_one_line_error(tmp_path: Path, text: str, match: str) -> None:
+    p = tmp_path / "ext.yaml"
+    p.write_text(text)
+    with pytest.raises(CameraFileError, match=match) as exc:
+        load_extrinsics(p)
+    assert "\n" not in str(exc.value)
+
+
+def test_a_huge_file_is_refused_unread_but_is_no_error_beside_a_calibration(tmp_path: Path) -> None:
+    p = tmp_path / "big.yaml"
+    with p.open("wb") as f:
+        f.truncate(5 * 1024 * 1024)  # sparse: no disk used
+    with pytest.raises(CameraFileError, match=r"big\.yaml: is 5242880 bytes, too large"):
+        load_extrinsics(p)
+    assert read_extrinsics(p) is None  # e.g. plan asking a large .mat calibration for a pose

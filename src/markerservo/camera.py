@@ -7,6 +7,7 @@ to the normalised coordinates before K. File formats live in ``camera_files``.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -21,6 +22,26 @@ Model = Literal["plumb_bob", "fisheye"]
 FloatArray = NDArray[np.float64]
 
 _PLUMB_BOB_LENGTHS = (4, 5, 8)  # k1 k2 p1 p2 [k3 [k4 k5 k6]]
+
+
+class ImageSizeWarning(UserWarning):
+    """A camera model without an image size was used on an image: its size is taken from
+    the image, which is only right if the calibration was made at that resolution."""
+
+
+def principal_point_problem(K: NDArray[Any], width: int, height: int) -> str | None:
+    """Why (cx, cy) cannot belong to a width x height image, or None when it can.
+
+    0-based pixel centres: the image spans [-0.5, W - 0.5] x [-0.5, H - 0.5]. A principal
+    point outside it is a unit mix-up (mm, normalised), a swapped width/height or a
+    calibration of another resolution, never a lens."""
+    cx, cy = float(K[0, 2]), float(K[1, 2])
+    if -0.5 <= cx <= width - 0.5 and -0.5 <= cy <= height - 0.5:
+        return None
+    return (
+        f"principal point ({cx:.6g}, {cy:.6g}) lies outside the {width}x{height} image; "
+        "check that the image size and camera matrix belong to the same calibration"
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,6 +170,42 @@ class CameraModel:
     def with_size(self, width: int, height: int) -> CameraModel:
         return CameraModel(self.K, self.dist, width, height, self.model, self.name)
 
+    def for_image(self, width: int, height: int, source: str = "the image") -> CameraModel:
+        """This model for a ``width`` x ``height`` image from ``source``.
+
+        A model that knows its size must match the image (else a ``CameraFileError``). A
+        model without one takes the image's, and says so once per model and size with an
+        ``ImageSizeWarning``: K is only right at the resolution it was calibrated at, which
+        the file did not record. Either way a principal point outside the image is refused.
+        """
+        if self.width is not None and self.height is not None:
+            if (self.width, self.height) != (width, height):
+                raise CameraFileError(
+                    f"{source} is {width}x{height} but the camera was calibrated at "
+                    f"{self.width}x{self.height}; give the calibration of this resolution "
+                    "(or camera.rescale(w, h) for the same lens)"
+                )
+            sized = self
+        else:
+            key = ("for_image", width, height)
+            if key in self._maps:  # warned already; the same sized copy every frame
+                cached: CameraModel = self._maps[key]
+                return cached
+            sized = self.with_size(width, height)
+            self._maps[key] = sized
+            warnings.warn(
+                ImageSizeWarning(
+                    f"camera model{f' {self.name!r}' if self.name else ''} has no image size; "
+                    f"assuming {width}x{height} from {source} (the calibration's resolution "
+                    "must be this one)"
+                ),
+                stacklevel=2,
+            )
+        problem = principal_point_problem(self.K, width, height)
+        if problem is not None:
+            raise CameraFileError(f"{source}: {problem}")
+        return sized
+
     def to_dict(self) -> dict[str, Any]:
         """The plain JSON form (what ``camera show --json`` prints)."""
         return {
@@ -157,6 +214,7 @@ class CameraModel:
             "height": self.height,
             "K": self.K.tolist(),
             "dist": self.dist.tolist(),
+            "name": self.name,
         }
 
     @property
@@ -251,19 +309,12 @@ class CameraModel:
         return maps
 
     def undistort_image(self, image: NDArray[Any]) -> NDArray[Any]:
-        """Remove lens distortion; the result follows ``self.undistorted()`` (maps cached)."""
-        if self.width is not None and self.height is not None:
-            h, w = image.shape[:2]
-            if (w, h) != (self.width, self.height):
-                raise MarkerServoError(
-                    f"image is {w}x{h} but the camera was calibrated at {self.width}x{self.height}; "
-                    "use camera.rescale(w, h)"
-                )
-        else:
-            h, w = image.shape[:2]
-            object.__setattr__(self, "width", w)
-            object.__setattr__(self, "height", h)
-        m1, m2 = self._undistort_maps()
+        """Remove lens distortion; the result follows ``self.undistorted()`` (maps cached).
+
+        A model without an image size takes the image's (``for_image``: warned once) and
+        is left as it is: it used to adopt the first image's size for good."""
+        h, w = image.shape[:2]
+        m1, m2 = self.for_image(w, h)._undistort_maps()
         return cv2.remap(image, m1, m2, cv2.INTER_LINEAR)
 
     def rescale(self, width: int, height: int) -> CameraModel:

@@ -19,11 +19,12 @@ Conventions (all models use OpenCV's: 0-based principal point, dist = k1 k2 p1 p
 from __future__ import annotations
 
 import contextlib
+import errno
 import io
 import json
 import math
 import re
-import shlex
+import stat
 import struct
 import warnings
 import xml.etree.ElementTree as ET
@@ -31,14 +32,14 @@ import zlib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import cv2
 import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from markerservo.camera import CameraModel
+from markerservo.camera import CameraModel, principal_point_problem
 from markerservo.errors import CameraFileError, MarkerServoError
 
 FORMATS: dict[str, str] = {
@@ -62,7 +63,7 @@ _SAVE_FORMATS = ("ros-yaml", "opencv-yaml", "opencv-xml", "json", "matlab")
 
 # Calibration files are a few kB; a text limit keeps a hostile file from eating memory.
 # (MATLAB objects carry per-view extrinsics and keypoints, so they get more room.)
-MAX_TEXT_BYTES = 4 * 1024 * 1024
+MAX_TEXT_BYTES = 1024 * 1024  # even libyaml takes about 2 s to read a 1 MB list
 MAX_MAT_BYTES = 64 * 1024 * 1024
 # What a MAT-file may expand to (zlib in v7, chunked compressed datasets in v7.3): a
 # calibration holds thousands of numbers, so a bigger array is a decompression bomb.
@@ -95,8 +96,20 @@ class CameraFileInfo:
         return FORMATS.get(self.format, self.format)
 
 
+_MAX_SHOWN_PATH = 200  # characters of a path a message quotes in full
+
+
+def _shown(path: Path) -> str:
+    """The path as a message quotes it: a path of thousands of characters (the kernel's
+    limit is 4096) is cut in the middle so the one-line message stays readable."""
+    text = str(path)
+    if len(text) <= _MAX_SHOWN_PATH:
+        return text
+    return f"{text[:80]}...({len(text)} characters)...{text[-80:]}"
+
+
 def _err(path: Path, what: str) -> CameraFileError:
-    return CameraFileError(f"{path}: {what}", path)
+    return CameraFileError(f"{_shown(path)}: {what}", path)
 
 
 # --- reading -------------------------------------------------------------------------
@@ -109,19 +122,34 @@ class _Sniffed:
     doc: Any = None  # the parsed YAML/JSON document, when parsing was needed to decide
 
 
+def _os_problem(exc: OSError) -> str:
+    """An OSError in words (ENAMETOOLONG, ELOOP, EACCES, EIO, ...)."""
+    if exc.errno == errno.ENAMETOOLONG:
+        return "path is too long for the file system (a name over 255 or a path over 4096 bytes)"
+    return exc.strerror or type(exc).__name__
+
+
 def _read_bytes(path: Path) -> bytes:
-    if not path.exists():
-        raise _err(path, "no such file; check the path to the calibration file")
-    if not path.is_file():
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise _err(path, "no such file; check the path to the calibration file") from None
+    except OSError as exc:  # too long, a symlink loop, a component that is a file, no access
+        raise _err(path, f"cannot be opened ({_os_problem(exc)})") from None
+    except ValueError:  # a NUL byte in the path
+        raise _err(path, "is not a valid path (it contains a NUL byte)") from None
+    if stat.S_ISDIR(st.st_mode):
         raise _err(path, "is not a file (a directory?); give a calibration file")
-    size = path.stat().st_size
+    if not stat.S_ISREG(st.st_mode):  # a FIFO or device would block or never end
+        raise _err(path, "is not a regular file (a pipe or device?); give a calibration file")
+    size = st.st_size
     limit = MAX_MAT_BYTES if path.suffix.lower() == ".mat" else MAX_TEXT_BYTES
     if size > limit:
         raise _err(path, f"is {size} bytes, too large for a calibration file (limit {limit})")
     try:
         data = path.read_bytes()
     except OSError as exc:
-        raise _err(path, f"cannot be read ({exc.strerror or exc})") from None
+        raise _err(path, f"cannot be read ({_os_problem(exc)})") from None
     if not data.strip():
         raise _err(
             path, "is empty; expected a camera calibration (ROS/OpenCV YAML, XML, .mat, JSON)"
@@ -135,23 +163,35 @@ def _is_matlab(data: bytes) -> bool:
     return data.startswith(b"MATLAB") or data[:8] == b"\x89HDF\r\n\x1a\n"
 
 
-class _NoAliasLoader(yaml.SafeLoader):
-    """safe_load that refuses aliases: no calibration needs them, and alias expansion is
-    how a "billion laughs" YAML bomb turns a few hundred bytes into gigabytes."""
+class YamlAliasError(yaml.YAMLError):
+    """A YAML alias (``*name``) in a file that must not have any."""
 
-    def compose_node(self, parent: Any, index: Any) -> Any:
-        if self.check_event(yaml.AliasEvent):
-            event = self.peek_event()
-            raise yaml.YAMLError(
-                f"YAML aliases (*{event.anchor}) are not allowed in calibration files "
-                f"(line {event.start_mark.line + 1})"
+
+# libyaml's parser when PyYAML has it: the pure-Python one needs about 13 s for 1 MB of
+# numbers, beyond the 10 s a bad input may take (the constructor stays Python either way)
+_YamlLoader: type = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class NoAliasLoader(_YamlLoader):
+    """safe_load that refuses aliases (``YamlAliasError``): no calibration needs them, and
+    alias expansion is how a "billion laughs" YAML bomb turns a few hundred bytes into
+    gigabytes. An alias is the same node met a second time (this works with libyaml's
+    composer too, which a Python compose_node override would not see)."""
+
+    def construct_object(self, node: yaml.Node, deep: bool = False) -> Any:
+        if node in self.constructed_objects or node in self.recursive_objects:
+            raise YamlAliasError(
+                "YAML aliases (*name) are not allowed in calibration files (the node at "
+                f"line {node.start_mark.line + 1} is used again)"
             )
-        return super().compose_node(parent, index)
+        return super().construct_object(node, deep)
 
 
 def _load_yaml(text: str, path: Path) -> Any:
     try:
-        docs = [d for d in yaml.load_all(text, Loader=_NoAliasLoader) if d is not None]
+        docs = [d for d in yaml.load_all(text, Loader=NoAliasLoader) if d is not None]
+    except YamlAliasError as exc:
+        raise _err(path, str(exc)) from None
     except (yaml.YAMLError, ValueError) as exc:  # ValueError: e.g. a 5000-digit integer
         why = " ".join(str(exc).replace('"<unicode string>", ', "").split())
         raise _err(path, f"is not valid YAML: {why}") from None
@@ -334,12 +374,19 @@ def _as_vector(m: NDArray[np.float64], label: str) -> NDArray[np.float64]:
     return m.reshape(-1)
 
 
+MAX_IMAGE_SIDE = 1_000_000  # pixels; a larger "size" is a typo or a hostile file
+
+
 def _size(value: Any, label: str) -> int | None:
     if value is None:
         return None
     v = _number(value, label)
     if not math.isfinite(v) or v != int(v) or v < 0:
-        raise CameraFileError(f"{label} must be a positive integer, got {value!r}")
+        raise CameraFileError(f"{label} must be a positive integer, got {value!r:.40}")
+    if v > MAX_IMAGE_SIDE:
+        raise CameraFileError(
+            f"{label} is {int(v)} pixels, not a plausible image size (at most {MAX_IMAGE_SIDE})"
+        )
     return int(v) or None  # ROS writes 0 for "not set"
 
 
@@ -349,7 +396,7 @@ def _ros_model(name: Any, ndist: int) -> tuple[str, str]:
         return ("plumb_bob", "distortion_model missing; assumed plumb_bob")
     if not isinstance(name, str) or name.strip().lower() not in _ROS_MODELS:
         raise CameraFileError(
-            f"unknown distortion_model {name!r}; supported: {', '.join(_ROS_MODELS)}"
+            f"unknown distortion_model {name!r:.60}; supported: {', '.join(_ROS_MODELS)}"
         )
     key = name.strip().lower()
     if key == "rational_polynomial" and ndist not in (0, 8):
@@ -358,10 +405,23 @@ def _ros_model(name: Any, ndist: int) -> tuple[str, str]:
 
 
 def _build(path: Path, **kwargs: Any) -> CameraModel:
+    width, height = kwargs.get("width"), kwargs.get("height")
+    if (width is None) != (height is None):
+        given, missing = ("width", "height") if height is None else ("height", "width")
+        raise _err(
+            path,
+            f"stores the image {given} but not its {missing}; give both (or neither, "
+            "when the resolution is unknown)",
+        )
     try:
-        return CameraModel(**kwargs)
+        camera = CameraModel(**kwargs)
     except MarkerServoError as exc:
         raise _err(path, str(exc)) from None
+    if camera.width is not None and camera.height is not None:
+        problem = principal_point_problem(camera.K, camera.width, camera.height)
+        if problem is not None:
+            raise _err(path, problem)
+    return camera
 
 
 # --- ROS -----------------------------------------------------------------------------
@@ -370,13 +430,19 @@ def _build(path: Path, **kwargs: Any) -> CameraModel:
 def _read_ros(path: Path, doc: Mapping[Any, Any]) -> tuple[CameraModel, str]:
     d = _normalise_keys(doc)
     K = _as_K(_ros_matrix(d["camera_matrix"], "camera_matrix"), "camera_matrix")
-    d_name = next((n for n in _OPENCV_D_NAMES if n in d), "distortion_coefficients")
-    dist = _as_vector(_ros_matrix(d.get(d_name, []), d_name), d_name)
+    d_name = next((n for n in _OPENCV_D_NAMES if n in d), None)
+    if d_name is None:
+        # ost.yaml always has them (after camera_matrix): a file cut short, not a lens
+        # without distortion, which ROS writes as five zeros
+        raise CameraFileError(
+            "has no distortion_coefficients (is the file cut short?); ROS camera_info "
+            "stores them after camera_matrix, as {rows: 1, cols: 5, data: [0, 0, 0, 0, 0]} "
+            "for none"
+        )
+    dist = _as_vector(_ros_matrix(d[d_name], d_name), d_name)
     model_name = d.get("distortion_model", d.get("camera_model"))
     model, note = _ros_model(model_name, dist.size)
-    if d_name not in d:
-        note = "; ".join(filter(None, [note, "no distortion_coefficients: assumed none"]))
-    name = d.get("camera_name") or ""
+    name = _text(d.get("camera_name"))
     camera = _build(
         path,
         K=K,
@@ -391,8 +457,15 @@ def _read_ros(path: Path, doc: Mapping[Any, Any]) -> tuple[CameraModel, str]:
 
 def _read_ros_msg(path: Path, doc: Mapping[Any, Any]) -> tuple[CameraModel, str]:
     d = {str(k).lower(): v for k, v in doc.items()}
-    K = _as_K(_ros_matrix(d.get("k"), "k"), "k")
-    dist = _as_vector(_ros_matrix(d.get("d") or [], "d"), "d")
+    if d.get("k") is None:
+        raise CameraFileError("CameraInfo has no k (the 3x3 camera matrix, 9 numbers)")
+    K = _as_K(_ros_matrix(d["k"], "k"), "k")
+    if "d" not in d:
+        # every CameraInfo has d (empty for none): a message without it was cut short
+        raise CameraFileError(
+            "CameraInfo has no d (is the file cut short?); write d: [] for no distortion"
+        )
+    dist = _as_vector(_ros_matrix(d["d"] or [], "d"), "d")
     model, note = _ros_model(d.get("distortion_model"), dist.size)
     header = d.get("header")
     frame = header.get("frame_id", "") if isinstance(header, Mapping) else ""
@@ -403,9 +476,14 @@ def _read_ros_msg(path: Path, doc: Mapping[Any, Any]) -> tuple[CameraModel, str]
         width=_size(d.get("width"), "width"),
         height=_size(d.get("height"), "height"),
         model=model,
-        name=str(frame or ""),
+        name=_text(frame),
     )
     return camera, note
+
+
+def _text(value: Any) -> str:
+    """A name field as text: YAML reads a bare ``camera_name: 123`` as a number."""
+    return "" if value is None else str(value)
 
 
 def _fmt(x: float) -> str:
@@ -415,6 +493,29 @@ def _fmt(x: float) -> str:
         m, e = s.split("e")
         s = f"{m}.0e{e}"
     return s
+
+
+def _yaml_str(text: str) -> str:
+    """``text`` as a YAML scalar that reads back as exactly this string: bare when YAML
+    would not retype it (``yes``, ``null``, ``1.50`` and ``0x1F`` are not strings to YAML
+    1.1), else double-quoted with only escapes both PyYAML and OpenCV's reader know
+    (``\\x`` for control characters; ``\\u`` only for what PyYAML takes as a line break)."""
+    if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_./-]*", text) and yaml.safe_load(text) == text:
+        return text
+    out = []
+    for ch in text:
+        cp = ord(ch)
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif ch in "\n\t\r":
+            out.append({"\n": "\\n", "\t": "\\t", "\r": "\\r"}[ch])
+        elif cp < 0x20 or 0x7F <= cp <= 0x9F:
+            out.append(f"\\x{cp:02x}")
+        elif cp in (0x2028, 0x2029, 0xFEFF, 0xFFFE, 0xFFFF) or 0xD800 <= cp <= 0xDFFF:
+            out.append(f"\\u{cp:04x}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
 
 
 def _ros_block(name: str, m: NDArray[np.float64]) -> str:
@@ -433,11 +534,17 @@ def _dump_ros(model: CameraModel) -> bytes:
         ros_model = "equidistant"
     else:
         ros_model = "rational_polynomial" if model.dist.size == 8 else "plumb_bob"
-    name = model.name or "camera"
+    if model.width is None or model.height is None:
+        # ROS reads image_width/height (0 is "unknown" to no ROS tool: camera_info_manager
+        # and image_proc compare it with the images), so no bogus 0 is written
+        raise CameraFileError(
+            "ROS camera_info needs the image size, which this camera model does not store; "
+            "give it (camera convert --size WIDTHxHEIGHT) or save as .yml, .xml, .json or .mat"
+        )
     out = [
-        f"image_width: {model.width or 0}\n",
-        f"image_height: {model.height or 0}\n",
-        f"camera_name: {json.dumps(name) if not re.fullmatch(r'[A-Za-z0-9_./]+', name) else name}\n",
+        f"image_width: {model.width}\n",
+        f"image_height: {model.height}\n",
+        f"camera_name: {_yaml_str(model.name)}\n",
         _ros_block("camera_matrix", model.K),
         f"distortion_model: {ros_model}\n",
         _ros_block("distortion_coefficients", model.dist.reshape(1, -1)),
@@ -457,8 +564,20 @@ def _dump_ros(model: CameraModel) -> bytes:
 # pure-Python PyYAML and ElementTree, which fail with exceptions. Writing uses FileStorage.
 
 
-class _OpenCVYamlLoader(_NoAliasLoader):
-    """_NoAliasLoader that reads OpenCV's !!opencv-matrix (a {rows, cols, dt, data} map)."""
+class _OpenCVYamlLoader(NoAliasLoader):
+    """NoAliasLoader that reads OpenCV's !!opencv-matrix (a {rows, cols, dt, data} map).
+
+    FileStorage knows numbers and strings only, so a bare ``yes``, ``null`` or a date is
+    a string to it (``camera_name: yes``), not YAML 1.1's bool, None or timestamp."""
+
+    yaml_implicit_resolvers: ClassVar[dict[Any, list[tuple[str, re.Pattern[str]]]]] = {
+        first: [
+            (tag, regexp)
+            for tag, regexp in resolvers
+            if tag.rsplit(":", 1)[-1] not in ("bool", "null", "timestamp")
+        ]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
 
 
 def _construct_opencv(loader: yaml.SafeLoader, suffix: str, node: yaml.Node) -> Any:
@@ -481,6 +600,8 @@ def _opencv_yaml_doc(path: Path, text: str) -> Any:
         docs = [
             d for d in yaml.load_all("\n".join(lines), Loader=_OpenCVYamlLoader) if d is not None
         ]
+    except YamlAliasError as exc:
+        raise _err(path, str(exc)) from None
     except (yaml.YAMLError, ValueError) as exc:  # ValueError: e.g. a 5000-digit integer
         why = " ".join(str(exc).replace('"<unicode string>", ', "").split())
         raise _err(path, f"is not valid OpenCV FileStorage YAML: {why}") from None
@@ -489,31 +610,56 @@ def _opencv_yaml_doc(path: Path, text: str) -> Any:
     return docs[0] if docs else None
 
 
+# FileStorage writes control characters in strings as character references (&#x1b;),
+# which XML 1.0 forbids and ElementTree refuses; they stand in for the parse as
+# private-use characters (plane 15) and are put back in the values.
+_XML_CONTROL_REF = re.compile(
+    r"&#(?:x0*([0-8bcefBCEF]|1[0-9a-fA-F])|0*([0-8]|1[124-9]|2[0-9]|3[01]));"
+)
+_XML_STAND_IN = 0xF0000
+
+
+def _xml_stand_in(m: re.Match[str]) -> str:
+    cp = int(m.group(1), 16) if m.group(1) else int(m.group(2))
+    return chr(_XML_STAND_IN + cp)
+
+
+def _xml_text(text: str) -> str:
+    return re.sub("[\U000f0000-\U000f001f]", lambda m: chr(ord(m.group()) - _XML_STAND_IN), text)
+
+
 def _xml_value(el: ET.Element) -> Any:
     children = list(el)
     if children:
         if all(c.tag == "_" for c in children):  # OpenCV's sequence items
             return [_xml_value(c) for c in children]
         return {c.tag: _xml_value(c) for c in children}
-    try:
-        tokens = shlex.split(el.text or "")  # space-separated, strings in double quotes
-    except ValueError:
-        raise CameraFileError(f"<{el.tag}> has an unbalanced quote") from None
-    if el.tag in ("data", "sizes") or len(tokens) != 1:
-        return tokens
-    return tokens[0]
+    text = _xml_text(el.text or "").strip()
+    if el.tag in ("data", "sizes"):
+        return text.split()
+    # FileStorage quotes a string with spaces or markup ("front camera: left") and
+    # writes the quotes inside it as &quot;: a quoted value is one string, whole
+    if text.startswith('"'):
+        if len(text) < 2 or not text.endswith('"'):
+            raise CameraFileError(f"<{el.tag}> has an unbalanced quote")
+        return text[1:-1]
+    tokens = text.split()
+    return tokens if len(tokens) != 1 else tokens[0]
 
 
 def _opencv_xml_doc(path: Path, text: str) -> Any:
     try:
-        root = ET.fromstring(text)
+        root = ET.fromstring(_XML_CONTROL_REF.sub(_xml_stand_in, text))
     except ET.ParseError as exc:
         raise _err(path, f"is not valid XML: {exc}") from None
     except RecursionError:
         raise _err(path, "XML is nested too deeply to be a calibration file") from None
     if root.tag != "opencv_storage":
         raise _err(path, f"XML root is <{root.tag}>, not OpenCV's <opencv_storage>")
-    value = _xml_value(root)
+    try:
+        value = _xml_value(root)  # expat parses any depth; this recursion does not
+    except RecursionError:
+        raise _err(path, "XML is nested too deeply to be a calibration file") from None
     return value if isinstance(value, dict) else {}
 
 
@@ -529,6 +675,13 @@ def _read_opencv(path: Path, text: str, fmt: str) -> tuple[CameraModel, str]:
         )
     K = _as_K(_ros_matrix(d[k_name], k_name), k_name)
     d_name = next((n for n in _OPENCV_D_NAMES if d.get(n) is not None), None)
+    if d_name is None and ("distortion_model" in d or "fisheye_model" in d):
+        # a file that names its distortion model wrote the coefficients too (they come
+        # last in markerservo's files): without them it was cut short
+        raise CameraFileError(
+            "names a distortion model but has no distortion_coefficients (is the file cut "
+            "short?); write [0, 0, 0, 0, 0] for none"
+        )
     dist = _as_vector(_ros_matrix(d[d_name], d_name), d_name) if d_name else np.zeros(0)
     width = height = None
     if d.get("image_width") is not None and d.get("image_height") is not None:
@@ -550,7 +703,7 @@ def _read_opencv(path: Path, text: str, fmt: str) -> tuple[CameraModel, str]:
     else:
         model, note = "plumb_bob", ""
     name = d.get("camera_name")
-    detail = k_name + (f" / {d_name}" if d_name else ", no distortion")
+    detail = k_name + (f" / {d_name}" if d_name else ", no distortion coefficients: assumed none")
     camera = _build(
         path,
         K=K,
@@ -558,19 +711,18 @@ def _read_opencv(path: Path, text: str, fmt: str) -> tuple[CameraModel, str]:
         width=width,
         height=height,
         model=model,
-        name=name if isinstance(name, str) else "",
+        name=_text(name) if not isinstance(name, list | dict) else "",
     )
     return camera, f"{detail}; {note}" if note else detail
 
 
 def _dump_opencv(model: CameraModel, ext: str) -> bytes:
+    """FileStorage's layout with the model first and camera_matrix last: a copy cut short
+    anywhere then lacks K or the coefficients, and is refused, never read as distortion-free."""
     fs = cv2.FileStorage(ext, cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY)
-    if model.name:
-        fs.write("camera_name", model.name)
     if model.width is not None and model.height is not None:
         fs.write("image_width", model.width)
         fs.write("image_height", model.height)
-    fs.write("camera_matrix", model.K)
     # distortion_model in ROS words for readers that look for it; fisheye_model is the key
     # OpenCV's camera_calibration tutorial writes.
     ros_model = "equidistant" if model.model == "fisheye" else "plumb_bob"
@@ -579,8 +731,33 @@ def _dump_opencv(model: CameraModel, ext: str) -> bytes:
     fs.write("distortion_model", ros_model)
     fs.write("fisheye_model", int(model.model == "fisheye"))
     fs.write("distortion_coefficients", model.dist.reshape(1, -1))
+    fs.write("camera_matrix", model.K)
     text: str = fs.releaseAndGetString()
+    # FileStorage writes a name bare when it has no space (so '"a"' reads back as 'a', to
+    # OpenCV too), and in YAML yes/null bare and ' as \' (a bool, None or an error to
+    # YAML): the name goes in as a string both readers take
+    if ext == ".yml":
+        head, sep, rest = text.partition("---\n")
+        text = f"{head}{sep}camera_name: {_yaml_str(model.name)}\n{rest}"
+    else:
+        head, sep, rest = text.partition("<opencv_storage>\n")
+        text = f'{head}{sep}<camera_name>"{_xml_str(model.name)}"</camera_name>\n{rest}'
     return text.encode()
+
+
+def _xml_str(text: str) -> str:
+    """Text inside FileStorage's XML quotes: markup and quotes as entities, control
+    characters as character references (as FileStorage writes them; see _XML_CONTROL_REF)."""
+    out = []
+    for ch in text:
+        cp = ord(ch)
+        if ch in "&<>\"'":  # OpenCV refuses a literal ' or > too
+            out.append({"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&apos;"}[ch])
+        elif cp < 0x20 or cp == 0x7F:
+            out.append(f"&#x{cp:02x};")
+        else:
+            out.append(ch)
+    return "".join(out)
 
 
 # --- JSON ----------------------------------------------------------------------------
@@ -698,6 +875,13 @@ def _matlab_camera(path: Path, fields: Mapping[str, Any]) -> tuple[CameraModel, 
         )
     K[0, 2] -= 1.0  # MATLAB's first pixel centre is (1, 1), OpenCV's (0, 0)
     K[1, 2] -= 1.0
+    if "RadialDistortion" not in fields:
+        # every MATLAB camera (object, toStruct, cameraIntrinsics) has it: a file without
+        # it lost it (a variable not saved, a file cut short), not a lens without one
+        raise CameraFileError(
+            "MATLAB camera has no RadialDistortion (is the file cut short?); save "
+            "RadialDistortion = [0 0] for none"
+        )
     radial = _mat_array(fields, "RadialDistortion")
     tangential = _mat_array(fields, "TangentialDistortion")
     r = np.zeros(3)
@@ -713,6 +897,14 @@ def _matlab_camera(path: Path, fields: Mapping[str, Any]) -> tuple[CameraModel, 
             raise CameraFileError(f"TangentialDistortion must have 2 values, got {tangential.size}")
         t = tangential
     dist = np.array([r[0], r[1], t[0], t[1], r[2]])
+    exact = _mat_array(fields, "OpenCVDistortion")
+    if exact is not None and exact.size in (4, 8):
+        # markerservo's own files keep OpenCV's vector too (4 or 8 coefficients, which
+        # MATLAB writes as 5); used only when it is the same lens as MATLAB's fields
+        padded = np.zeros(max(exact.size, 5))
+        padded[: exact.size] = exact.reshape(-1)
+        if np.array_equal(padded[:5], dist) and not np.any(padded[5:]):
+            dist = exact.reshape(-1)
     width = height = None
     size = _mat_array(fields, "ImageSize")
     if size is not None:
@@ -720,8 +912,33 @@ def _matlab_camera(path: Path, fields: Mapping[str, Any]) -> tuple[CameraModel, 
         if size.size != 2:
             raise CameraFileError(f"ImageSize must be [height width], got {size.size} values")
         height, width = _size(size[0], "ImageSize(1)"), _size(size[1], "ImageSize(2)")
-    camera = _build(path, K=K, dist=dist, width=width, height=height, model="plumb_bob")
+    camera = _build(
+        path, K=K, dist=dist, width=width, height=height, model="plumb_bob",
+        name=_mat_text(fields.get("CameraName")),
+    )  # fmt: skip
     return camera, source
+
+
+def _mat_text(value: Any) -> str:
+    """A MATLAB char array (as the readers give it: str, or an array of str) as text;
+    ``_mat_name`` JSON-quotes a name that is not plain ASCII."""
+    if isinstance(value, np.ndarray) and value.dtype.kind == "U":
+        value = "".join(str(v) for v in value.reshape(-1))
+    if not isinstance(value, str):
+        return ""
+    if value.startswith('"'):
+        with contextlib.suppress(ValueError):
+            decoded = json.loads(value)
+            if isinstance(decoded, str):
+                return decoded
+    return value
+
+
+def _mat_name(name: str) -> str:
+    # scipy writes non-ASCII chars as UTF-8 but counts characters, which mat-io reads as
+    # bytes (the name is cut or undecodable): such a name goes in JSON-quoted, ASCII only
+    # (jsondecode in MATLAB)
+    return name if name.isascii() and not name.startswith('"') else json.dumps(name)
 
 
 def _check_mat(path: Path, data: bytes) -> None:
@@ -734,8 +951,12 @@ def _check_mat(path: Path, data: bytes) -> None:
         _check_hdf5(path)
     order = data[126:128]
     if order in (b"IM", b"MI") and data[125 if order == b"IM" else 124] == 1:  # v5/v7
-        with contextlib.suppress(struct.error, ValueError):  # malformed: the reader says so
+        try:
             _check_v5_stream(path, memoryview(data)[128:], "<" if order == b"IM" else ">", 0)
+        except _CorruptV5 as exc:
+            raise _err(path, f"is not a readable MAT-file ({exc})") from None
+        except (struct.error, ValueError):  # other malformations: the reader says so
+            pass
 
 
 def _check_hdf5(path: Path) -> None:
@@ -798,17 +1019,32 @@ def _too_big(n: int, shape: Any) -> str:
 
 
 _MI_UINT8, _MI_INT32, _MI_MATRIX, _MI_COMPRESSED = 2, 5, 14, 15
+# The data types a MAT v5 tag may name (8, 10 and 11 are reserved). The readers (scipy's
+# and mat-io's shared Cython code) index tables with the type unchecked: a corrupt one is a
+# segmentation fault, not an exception, so it is refused before they see it.
+_MI_TYPES = frozenset({1, 2, 3, 4, 5, 6, 7, 9, 12, 13, 14, 15, 16, 17, 18})
+
+
+class _CorruptV5(Exception):
+    """A MAT v5 data element no reader can take (said in the message)."""
 
 
 def _v5_elements(buf: memoryview, endian: str, padded: bool) -> Iterator[tuple[int, memoryview]]:
-    """(type, data) of the tagged data elements in ``buf`` (MAT v5 format)."""
+    """(type, data) of the tagged data elements in ``buf`` (MAT v5 format); a tag with an
+    unknown type or a size beyond ``buf`` raises ``_CorruptV5``."""
     pos = 0
     while pos + 8 <= len(buf):
         mdtype, nbytes = struct.unpack_from(endian + "II", buf, pos)
-        if mdtype >> 16:  # small data element: its (<= 4) bytes sit in the tag
-            yield mdtype & 0xFFFF, buf[pos + 4 : pos + 4 + (mdtype >> 16)]
+        small = mdtype >> 16
+        kind = mdtype & 0xFFFF if small else mdtype
+        if kind not in _MI_TYPES or small > 4:
+            raise _CorruptV5(f"corrupt data element: type {kind}, size {small or nbytes}")
+        if small:  # small data element: its (<= 4) bytes sit in the tag
+            yield kind, buf[pos + 4 : pos + 4 + small]
             pos += 8
             continue
+        if pos + 8 + nbytes > len(buf):
+            raise _CorruptV5(f"a data element of {nbytes} bytes runs past the end of the file")
         yield mdtype, buf[pos + 8 : pos + 8 + nbytes]
         pos += 8 + nbytes + (-nbytes % 8 if padded else 0)
 
@@ -843,6 +1079,7 @@ def _check_v5_matrix(
     if depth > _MAT_MAX_DEPTH:
         raise _err(path, "MAT-file arrays are nested too deeply to be a calibration; refused")
     subs = list(_v5_elements(body, endian, padded=True))
+    _check_v5_flags(subs, endian)
     if len(subs) > 1 and subs[1][0] == _MI_INT32:  # flags, dimensions (opaque objects: none)
         dims = struct.unpack(
             f"{endian}{len(subs[1][1]) // 4}i", subs[1][1][: len(subs[1][1]) // 4 * 4]
@@ -857,6 +1094,32 @@ def _check_v5_matrix(
             # the subsystem (MATLAB objects' data): a MAT stream inside a uint8 array
             order = "<" if bytes(sub[2:4]) == b"IM" else ">"
             _check_v5_stream(path, sub[8:], order, depth + 1, budget)
+
+
+_MX_NUMERIC = range(6, 16)  # mxDOUBLE_CLASS .. mxUINT64_CLASS
+_MX_SPARSE = 5
+_MX_FLAG_BITS = 0x0E  # complex 0x08, global 0x04, logical 0x02
+
+
+def _check_v5_flags(subs: list[tuple[int, memoryview]], endian: str) -> None:
+    """The array flags of one miMATRIX, and the parts they promise: a "complex" array
+    without its imaginary part sends the readers past the array (a segmentation fault)."""
+    if not subs:
+        return  # a 0-byte miMATRIX: MATLAB's empty placeholder
+    kind, flags_data = subs[0]
+    if kind != 6 or len(flags_data) != 8:  # miUINT32 [flags, nzmax]
+        raise _CorruptV5("an array without its array flags")
+    flags = struct.unpack_from(endian + "I", flags_data)[0]
+    cls, bits = flags & 0xFF, (flags >> 8) & 0xFF
+    if not 1 <= cls <= 17 or bits & ~_MX_FLAG_BITS:
+        raise _CorruptV5(f"array flags 0x{flags:x} name no MATLAB class")
+    complex_ = bool(bits & 0x08)
+    # flags, dimensions, name, then the data: real [imaginary]; sparse: ir, jc, real [imag]
+    need = {_MX_SPARSE: 6 + complex_}.get(cls, 4 + complex_ if cls in _MX_NUMERIC else 0)
+    if need and len(subs) != need:
+        raise _CorruptV5(
+            f"an array of class {cls} with {len(subs)} parts, not the {need} its flags say"
+        )
 
 
 def _read_matlab(path: Path) -> tuple[CameraModel, str]:
@@ -943,6 +1206,9 @@ def _dump_matlab(model: CameraModel) -> bytes:
             if model.width is not None and model.height is not None
             else np.zeros((0, 0))
         ),
+        # not MATLAB's: what the other formats keep and MATLAB has no field for
+        "CameraName": _mat_name(model.name),
+        "OpenCVDistortion": np.array([model.dist]),
     }
     buf = io.BytesIO()
     scipy.io.savemat(buf, {"cameraParams": struct}, do_compression=True)
@@ -992,12 +1258,18 @@ def save_camera(model: CameraModel, path: str | Path, format: str | None = None)
         data = dump_camera(model, fmt)
     except MarkerServoError as exc:
         raise _err(p, str(exc)) from None
-    if not p.parent.is_dir():
-        raise _err(p, f"folder {p.parent} does not exist")
+    try:
+        folder_ok = p.parent.is_dir()
+    except (OSError, ValueError):  # a path too long to look up: the write says why
+        folder_ok = True
+    if not folder_ok:
+        raise _err(p, f"folder {_shown(p.parent)} does not exist")
     try:
         p.write_bytes(data)
     except OSError as exc:
-        raise _err(p, f"cannot be written ({exc.strerror or exc})") from None
+        raise _err(p, f"cannot be written ({_os_problem(exc)})") from None
+    except ValueError:  # a NUL byte in the path
+        raise _err(p, "is not a valid path (it contains a NUL byte)") from None
     return fmt
 
 

@@ -13,6 +13,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
+from markerservo.camera_files import MAX_TEXT_BYTES, NoAliasLoader, YamlAliasError
 from markerservo.errors import CameraFileError
 
 KEYS = ("T_world_cam", "T_cam_floor")
@@ -23,8 +24,8 @@ def _matrix(value: Any, key: str, path: Path) -> NDArray[np.float64]:
         value = value["data"]
     try:
         M = np.asarray(value, dtype=np.float64).reshape(4, 4)
-    except (TypeError, ValueError) as exc:
-        raise CameraFileError(f"{path}: {key} must be a 4x4 matrix (16 numbers)") from exc
+    except (TypeError, ValueError, OverflowError):  # OverflowError: an int like 10**400
+        raise CameraFileError(f"{path}: {key} must be a 4x4 matrix (16 numbers)") from None
     R = M[:3, :3]
     if not (
         np.all(np.isfinite(M))
@@ -43,13 +44,22 @@ def read_extrinsics(path: str | Path) -> tuple[str, NDArray[np.float64]] | None:
     (a calibration file without extrinsics, a binary .mat)."""
     p = Path(path)
     try:
+        if p.stat().st_size > MAX_TEXT_BYTES:  # a MATLAB file beside them, not YAML/JSON
+            return None
         text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError):
+    except (OSError, UnicodeDecodeError, ValueError):
         return None
     try:
-        doc = yaml.safe_load(text.replace("%YAML:1.0", "", 1))
+        # no aliases: a 1 kB YAML of nested aliases expands to gigabytes ("billion laughs")
+        doc = yaml.load(text.replace("%YAML:1.0", "", 1), Loader=NoAliasLoader)
+    except YamlAliasError as exc:
+        raise CameraFileError(f"{p}: {exc}") from None
     except yaml.YAMLError:
+        return None  # not YAML (XML, JSON with tabs, ...): no extrinsics in it
+    except ValueError:  # an integer of thousands of digits
         return None
+    except RecursionError:
+        raise CameraFileError(f"{p}: YAML is nested too deeply to hold extrinsics") from None
     if not isinstance(doc, dict):
         return None
     for key in KEYS:
@@ -65,6 +75,9 @@ def load_extrinsics(path: str | Path) -> NDArray[np.float64]:
     p = Path(path)
     if not p.is_file():
         raise CameraFileError(f"extrinsics file {p} not found")
+    size = p.stat().st_size
+    if size > MAX_TEXT_BYTES:  # not read: a pose file is a few hundred bytes
+        raise CameraFileError(f"{p}: is {size} bytes, too large for an extrinsics file")
     found = read_extrinsics(p)
     if found is None:
         raise CameraFileError(

@@ -36,7 +36,7 @@ def ros_file(tmp_path: Path) -> Path:
 def test_show_json_is_exactly_to_dict(ros_file: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert run(["camera", "show", str(ros_file), "--json"]) == 0
     out = capsys.readouterr().out
-    assert json.loads(out) == CameraModel(K, DIST, 640, 480).to_dict()
+    assert json.loads(out) == CameraModel(K, DIST, 640, 480, name="front").to_dict()
     assert out.count("\n") == 1  # one JSON object on one line, nothing else
 
 
@@ -174,3 +174,101 @@ def test_show_does_not_send_escape_sequences_to_the_terminal(
     assert err.startswith("error:") and "no such file" in err and err.count("\n") == 1
     for c in "\x1b\x07\r\x9b\u202e":
         assert c not in err
+
+
+# --- issue 13: a calibration without an image size, a principal point outside it -------
+
+
+@pytest.fixture
+def no_size(tmp_path: Path) -> Path:
+    path = tmp_path / "old.json"  # like an IntrinsicMatrix-style MATLAB file: no ImageSize
+    CameraModel(K, DIST).save(path)
+    return path
+
+
+def test_show_warns_that_the_file_has_no_image_size(
+    no_size: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    for extra in ([], ["--json"]):
+        assert run(["camera", "show", str(no_size), *extra]) == 0
+        captured = capsys.readouterr()
+        assert captured.err.startswith(f"warning: {no_size} stores no image size")
+        assert captured.err.count("\n") == 1
+    assert json.loads(captured.out)["width"] is None  # stdout stays the JSON alone
+
+
+def test_convert_to_ros_needs_a_size_and_writes_no_zero(
+    no_size: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "ost.yaml"
+    assert run(["camera", "convert", str(no_size), str(out)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and "--size WIDTHxHEIGHT" in err and err.count("\n") == 1
+    assert not out.exists()
+    assert run(["camera", "convert", str(no_size), str(out), "--size", "640x480"]) == 0
+    assert "image_width: 640\n" in out.read_text() and load_camera(out).size == (640, 480)
+
+
+def test_convert_to_a_format_that_can_omit_the_size_says_so(
+    no_size: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "c.yml"
+    assert run(["camera", "convert", str(no_size), str(out)]) == 0
+    captured = capsys.readouterr()
+    assert captured.err.startswith("warning:") and f"{out} is written without one" in captured.err
+    assert load_camera(out).width is None and "image_width" not in out.read_text()
+
+
+@pytest.mark.parametrize(
+    ("size", "message"),
+    [
+        ("640", "give WIDTHxHEIGHT"),
+        ("0x480", "give WIDTHxHEIGHT"),
+        ("100x80", r"--size 100x80: principal point (321.25, 239.5) lies outside the 100x80 image"),
+    ],
+)
+def test_convert_size_errors(
+    no_size: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], size: str, message: str
+) -> None:
+    assert run(["camera", "convert", str(no_size), str(tmp_path / "o.yaml"), "--size", size]) == 1
+    err = capsys.readouterr().err
+    assert message in err and err.startswith("error:") and err.count("\n") == 1
+
+
+def test_convert_size_must_agree_with_the_files(
+    ros_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert (
+        run(["camera", "convert", str(ros_file), str(tmp_path / "o.json"), "--size", "1280x960"])
+        == 1
+    )
+    assert "calibrated at 640x480, not 1280x960" in capsys.readouterr().err
+    assert (
+        run(["camera", "convert", str(ros_file), str(tmp_path / "o.json"), "--size", "640x480"])
+        == 0
+    )
+
+
+def test_a_principal_point_outside_the_image_is_one_error_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "pp.json"
+    bad = CameraModel(K, DIST, 640, 480).to_dict()
+    bad["K"][0][2] = 700.0  # cx beyond the right edge
+    path.write_text(json.dumps(bad))
+    assert run(["camera", "show", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {path}: principal point (700, 239.5) lies outside the 640x480")
+    assert err.count("\n") == 1
+
+
+def test_an_over_long_path_is_one_short_error_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / ("x" * 5000 + ".yaml")
+    assert run(["camera", "show", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and "path is too long" in err
+    assert err.count("\n") == 1 and len(err) < 400
+    assert run(["camera", "convert", str(path), str(tmp_path / "o.json")]) == 1
+    assert "path is too long" in capsys.readouterr().err
