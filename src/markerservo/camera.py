@@ -206,6 +206,16 @@ class CameraModel:
             raise CameraFileError(f"{source}: {problem}")
         return sized
 
+    def for_image_noted(
+        self, width: int, height: int, source: str = "the image"
+    ) -> tuple[CameraModel, list[str]]:
+        """``for_image``, with its ``ImageSizeWarning`` returned as text (for a command to
+        print as its own ``warning:`` line) instead of raised through ``warnings``."""
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", ImageSizeWarning)
+            cam = self.for_image(width, height, source)
+        return cam, [str(c.message) for c in caught if issubclass(c.category, ImageSizeWarning)]
+
     def to_dict(self) -> dict[str, Any]:
         """The plain JSON form (what ``camera show --json`` prints)."""
         return {

@@ -462,3 +462,31 @@ def test_a_decompression_bomb_is_refused_before_decoding(
     lines = _stderr_lines(capsys)
     (warning,) = [ln for ln in lines if ln.startswith("warning:")]
     assert "60000x60000" in warning and "scale it down" in warning
+
+
+def test_a_calibration_without_image_size_is_used_with_one_warning(
+    shots: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A file that recorded no image size takes the frames' size, and says so once (not
+    once per frame); its poses are those of the same calibration with the size."""
+    sized = test_camera().to_dict()
+    cam = tmp_path / "nosize.json"
+    cam.write_text(json.dumps({**sized, "width": None, "height": None}))
+    capsys.readouterr()
+    b = str(shots / "b.png")
+    code = main(["detect", b, b, "--camera", str(cam), "--marker-size", "0.1",
+                 "--json", str(tmp_path / "no.jsonl")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 0
+    warned = [ln for ln in err.splitlines() if ln.startswith("warning:")]
+    assert len(warned) == 1 and "has no image size" in warned[0], err
+    main(["detect", b, "--marker-size", "0.1", "--json", str(tmp_path / "s.jsonl"),
+          "--camera", _write(tmp_path / "sized.json", sized)])  # fmt: skip
+    with_size = read_jsonl(tmp_path / "s.jsonl")[0]["detections"][0]["tvec"]
+    without = [r["detections"][0]["tvec"] for r in read_jsonl(tmp_path / "no.jsonl")]
+    assert without == [with_size, with_size]
+
+
+def _write(path: Path, doc: dict) -> str:
+    path.write_text(json.dumps(doc))
+    return str(path)

@@ -23,7 +23,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from markerservo.camera import CameraModel
 from markerservo.cli.terminal import printable
 from markerservo.coplanar import CoplanarConfig, resolve
-from markerservo.errors import DetectionError, MarkerServoError
+from markerservo.errors import MarkerServoError
 from markerservo.markers import (
     DEFAULT_DICTIONARY,
     Detection,
@@ -79,6 +79,7 @@ class FrameResult:
     frame: Frame
     detections: list[Detection]
     poses: dict[tuple[str, int], MarkerPose] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)  # warnings about this frame (not skips)
 
     def record(self) -> dict[str, Any]:
         dets = []
@@ -109,27 +110,32 @@ class FrameProcessor:
 
     def __call__(self, frame: Frame) -> FrameResult:
         h, w = frame.image.shape[:2]
-        cam = self.camera
-        if cam is not None and cam.width is not None and (cam.width, cam.height) != (w, h):
-            # documented (docs/ros.md): another size is refused, never a silently wrong pose
-            raise DetectionError(
-                f"the camera calibration is for {cam.width}x{cam.height} but the image is "
-                f"{w}x{h}; give the calibration of this camera at this resolution"
-            )
+        notes: list[str] = []
+        cam = None if self.camera is None else _camera_for(self.camera, w, h, frame, notes)
         dets = self.detector.detect(frame.image, camera=cam)
-        res = FrameResult(frame, dets)
-        if self.camera is None or self.sizes is None:
+        res = FrameResult(frame, dets, notes=notes)
+        if cam is None or self.sizes is None:
             return res
         poses = []
         for d in dets:
             try:
-                poses.append(estimate_pose(d, self.camera, self.sizes.size_for(d.id)))
+                poses.append(estimate_pose(d, cam, self.sizes.size_for(d.id)))
             except MarkerServoError:
                 continue  # degenerate corners: the detection is still reported, without pose
         # the markers of the frame choose each other's IPPE branch and share plane normals
         for p in resolve(poses, self.coplanar):
             res.poses[(p.detection.dictionary, p.id)] = p
         return res
+
+
+def _camera_for(camera: CameraModel, w: int, h: int, frame: Frame, notes: list[str]) -> CameraModel:
+    """The calibration for this frame: another size than it was made at is refused (never
+    a silently wrong pose, docs/ros.md); a file that recorded no size takes the frame's,
+    which ``notes`` says (once per size)."""
+    source = f"{frame.source}" if isinstance(frame.source, str) else f"webcam {frame.source}"
+    cam, said = camera.for_image_noted(w, h, source)
+    notes.extend(said)
+    return cam
 
 
 def check_outputs(srcs: list[Source], json_out: str | None, annotate: str | None) -> None:
@@ -451,6 +457,9 @@ def detect_command(
                                   source=item.source)  # fmt: skip
                     continue
                 problems.flush()
+                for note in res.notes:
+                    problems.warn(_where(item.source, item.index, True), note,
+                                  source=item.source, count=False)  # fmt: skip
                 if item.warning:
                     problems.warn(_where(item.source, item.index, True), item.warning,
                                   source=item.source, count=False)  # fmt: skip

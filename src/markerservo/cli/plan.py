@@ -134,8 +134,9 @@ def register(app: typer.Typer) -> None:
         img = cv2.imread(str(image), cv2.IMREAD_COLOR)
         if img is None:
             raise MarkerServoError(f"cannot read image {image}; give a PNG/JPEG file")
-        if cam.width is None or cam.height is None:
-            cam = cam.with_size(img.shape[1], img.shape[0])
+        cam, notes = cam.for_image_noted(img.shape[1], img.shape[0], str(image))
+        for note in notes:
+            typer.echo(f"warning: {note}", err=True)
         ext = read_extrinsics(extrinsics) if extrinsics is not None else read_extrinsics(camera)
         if extrinsics is not None and ext is None:
             raise MarkerServoError(f"{extrinsics} holds no T_world_cam or T_cam_floor (4x4)")
