@@ -490,3 +490,34 @@ def test_a_calibration_without_image_size_is_used_with_one_warning(
 def _write(path: Path, doc: dict) -> str:
     path.write_text(json.dumps(doc))
     return str(path)
+
+
+def test_ctrl_c_mid_video_keeps_every_line_written_and_exits_130(tmp_path: Path) -> None:
+    import signal
+    import time
+
+    from markerservo.report.video import VideoWriter
+
+    frame = cv2.cvtColor(render([Placed("DICT_5X5_250", 3, 0.1, T3)]), cv2.COLOR_GRAY2BGR)
+    video = tmp_path / "long.mp4"
+    with VideoWriter(video, 30.0) as w:
+        for k in range(600):
+            w.write(np.roll(frame, k % 40, axis=1))
+    out = tmp_path / "d.jsonl"
+    proc = subprocess.Popen([sys.executable, "-m", "markerservo", "detect", str(video),
+                             "--json", str(out)], stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if out.exists() and len(out.read_text().splitlines()) >= 5:
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, "the video ended before the signal"
+        proc.send_signal(signal.SIGINT)
+        stderr = proc.communicate(timeout=60)[1]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130 and "Traceback" not in stderr, stderr
+    lines = read_jsonl(out)  # every line whole
+    assert 5 <= len(lines) < 600 and [r["frame"] for r in lines] == list(range(len(lines)))

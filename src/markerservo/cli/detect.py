@@ -21,6 +21,7 @@ from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from markerservo.camera import CameraModel
+from markerservo.cli.exits import ExitCode
 from markerservo.cli.terminal import printable
 from markerservo.coplanar import CoplanarConfig, resolve
 from markerservo.errors import MarkerServoError
@@ -488,6 +489,8 @@ def detect_command(
     failure = None if interrupted else problems.final_error(frames, len(srcs))
     if frames:
         _summary(frames, with_dets, problems.skipped_frames, ids_seen)
+    if interrupted:  # the outputs are complete up to the last frame; the exit code says why
+        raise typer.Exit(ExitCode.INTERRUPTED)
     if failure is not None:
         raise failure
 
