@@ -73,21 +73,16 @@ def test_sigint_mid_run_leaves_a_complete_run_directory(tmp_path: Path) -> None:
     assert last["kind"] == "end" and last["interrupted"] is True
 
 
-# (signal, seconds after the loop started, --record): seeded random instants, every signal
+# Ten seeded random instants for each signal, with and without --record: four while the
+# program starts (counted from the instant it takes its signals: inside the imports, while
+# the world and its calibration are built), six while the loop runs (counted from its
+# first events on disk).
 _rng = random.Random(12)
 CASES = [
-    (sig, round(_rng.uniform(0.0, 3.0), 2), rec)
-    for sig, rec in [(signal.SIGTERM, False), (signal.SIGHUP, False), (signal.SIGINT, False),
-                     (signal.SIGTERM, True), (signal.SIGHUP, True), (signal.SIGINT, True)]
+    (sig, phase, round(_rng.uniform(0.0, 2.5 if phase == "start-up" else 3.0), 2), k % 2 == 1)
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    for k, phase in enumerate(["start-up"] * 4 + ["running"] * 6)
 ]  # fmt: skip
-
-
-# the same, at instants counted from the process start: inside the imports, while the
-# world and its calibration are built, or at the first steps
-_rng = random.Random(13)
-EARLY = [(sig, round(_rng.uniform(0.0, 2.5), 2), rec)
-         for sig, rec in [(signal.SIGINT, False), (signal.SIGTERM, True), (signal.SIGHUP, False),
-                          (signal.SIGTERM, False)]]  # fmt: skip
 
 
 def _wait_for_signals_taken(proc: subprocess.Popen[str]) -> None:
@@ -126,26 +121,32 @@ def _check_complete(out: Path, sig: signal.Signals, bag: Path | None, images: bo
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("sig", "delay", "record"), EARLY)
-def test_a_signal_during_start_up_still_leaves_a_complete_run_directory(
-    tmp_path: Path, sig: signal.Signals, delay: float, record: bool
+@pytest.mark.parametrize(("sig", "phase", "delay", "record"), CASES)
+def test_any_signal_at_any_time_leaves_a_complete_run_directory(
+    tmp_path: Path, sig: signal.Signals, phase: str, delay: float, record: bool
 ) -> None:
-    """The entry point holds the signals from its first line until the run's first step:
-    an interrupt while Python imports OpenCV or the world calibrates is not a traceback
-    and not an empty directory, but a run that ends at its first step."""
+    """SIGTERM (kill), SIGHUP (a closed terminal) and SIGINT, at a random instant: the run
+    ends as interrupted, metrics.json is valid, the video decodes to its last frame and
+    the MCAP recording reads back. The entry point holds the signals from its first line
+    until the run's first step, so one during start-up is not a traceback and not an
+    empty directory but a run that ends at its first step."""
     out, bag = tmp_path / "run", tmp_path / "run.mcap"
     proc = _start(out, *(["--record", str(bag)] if record else []))
-    try:
-        _wait_for_signals_taken(proc)
-        time.sleep(delay)  # not a timing assertion: the instant the signal arrives
-        proc.send_signal(sig)
-        stderr = proc.communicate(timeout=120)[1]
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    if phase == "start-up":
+        try:
+            _wait_for_signals_taken(proc)
+            time.sleep(delay)  # not a timing assertion: the instant the signal arrives
+            proc.send_signal(sig)
+            stderr = proc.communicate(timeout=120)[1]
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    else:
+        stderr = _signal_while_running(proc, out, sig, delay)
     assert proc.returncode == 130, stderr[-2000:]
     assert "Traceback" not in stderr
-    _check_complete(out, sig, bag if record else None, images=False)
+    # a run stopped at its first steps may not have its first camera image yet (latency)
+    _check_complete(out, sig, bag if record else None, images=phase == "running")
 
 
 def test_ctrl_c_while_a_command_starts_is_one_quiet_exit_130(tmp_path: Path) -> None:
@@ -162,22 +163,6 @@ def test_ctrl_c_while_a_command_starts_is_one_quiet_exit_130(tmp_path: Path) -> 
         # it may have finished first: then it is the one-line error of the missing file
         assert proc.returncode in (130, 1), stderr
         assert len(stderr.strip().splitlines()) <= 1
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize(("sig", "delay", "record"), CASES)
-def test_any_signal_at_any_time_leaves_a_complete_run_directory(
-    tmp_path: Path, sig: signal.Signals, delay: float, record: bool
-) -> None:
-    """SIGTERM (kill), SIGHUP (a closed terminal) and SIGINT, at a random instant of the
-    run: the run ends as interrupted, metrics.json is valid, the video decodes to its
-    last frame and the MCAP recording reads back."""
-    out, bag = tmp_path / "run", tmp_path / "run.mcap"
-    proc = _start(out, *(["--record", str(bag)] if record else []))
-    stderr = _signal_while_running(proc, out, sig, delay)
-    assert proc.returncode == 130, stderr[-2000:]
-    assert "Traceback" not in stderr
-    _check_complete(out, sig, bag if record else None)
 
 
 @contextmanager
