@@ -34,19 +34,24 @@ def write(tmp_path: Path, text: str, name: str = "scene.yaml") -> Path:
     return p
 
 
-def edited(**changes: object) -> str:
+def changed(changes: dict[str, object], delete_none: bool = True) -> dict[str, object]:
+    """GOOD with ``changes`` made: a key ``a__0__b`` is the path data["a"][0]["b"]; a None
+    value deletes the key (unless ``delete_none`` is False: then it sets None)."""
     data = yaml.safe_load(GOOD)
     for path, value in changes.items():
         node = data
         keys = path.split("__")
         for k in keys[:-1]:
             node = node[int(k)] if isinstance(node, list) else node[k]
-        last = keys[-1]
-        if value is None:
-            del node[last]
+        if value is None and delete_none:
+            del node[keys[-1]]
         else:
-            node[last] = value
-    return yaml.safe_dump(data)
+            node[keys[-1]] = value
+    return data  # type: ignore[no-any-return]
+
+
+def edited(**changes: object) -> str:
+    return yaml.safe_dump(changed(changes))
 
 
 def test_builtin_scenes_listed_and_load() -> None:
@@ -421,13 +426,7 @@ CAM = {"robot": "tb3", "intrinsics": {"width": 320, "height": 240, "hfov_deg": 6
     ],
 )
 def test_bad_values_name_the_field(tmp_path: Path, change: dict[str, object], needle: str) -> None:
-    data = yaml.safe_load(GOOD)
-    for path, value in change.items():
-        node = data
-        keys = path.split("__")
-        for k in keys[:-1]:
-            node = node[int(k)] if isinstance(node, list) else node[k]
-        node[keys[-1]] = value
+    data = changed(change, delete_none=False)
     p = tmp_path / "bad.yaml"
     p.write_text(yaml.dump(data, Dumper=yaml.SafeDumper))
     with pytest.raises(MarkerServoError) as exc:
