@@ -53,19 +53,31 @@ def servo(
         help="ROS 2 params YAML (node name markerservo_servo or /**); "
         "same as --ros-args --params-file F",
     ),
+    robot: str | None = typer.Option(
+        None,
+        "--robot",
+        metavar="turtlebot3_burger|robomaster_ep",
+        help="Talk to this robot's own ROS 2 driver: its camera and cmd_vel topics, message "
+        "type, limits and camera mount as defaults (each still a ROS parameter).",
+    ),
+    distro: str = typer.Option(
+        "jazzy", "--distro", metavar="humble|jazzy", help="The robot's ROS 2 distribution."
+    ),
 ) -> None:
     """Run a behaviour on a ROS image stream; publish cmd_vel (Twist or TwistStamped).
 
     Zero velocity when images stop (image_timeout), the target is lost too long, or the
     node is stopped (SIGINT/SIGTERM). Example:
-    markerservo ros servo chase --ros-args -r __ns:=/robot1 -p twist_stamped:=true
+    markerservo ros servo chase --ros-args -r __ns:=/robot1 -p twist_stamped:=true;
+    on a TurtleBot3 with Jazzy: markerservo ros servo chase --robot turtlebot3_burger
     """
     from markerservo.ros._rclpy import require_ros
 
     require_ros()
     from markerservo.ros.servo_node import run
 
-    code = run(list(ctx.args), None if params_file is None else str(params_file), behavior)
+    preset = None if robot is None else (robot, distro)
+    code = run(list(ctx.args), None if params_file is None else str(params_file), behavior, preset)
     raise typer.Exit(code)
 
 

@@ -138,10 +138,16 @@ def load_params_file(path: str | Path, node_name: str) -> dict[str, Any]:
     return out
 
 
-def declare(node: Any, cls: type[C], other_prefixes: Sequence[str] = ()) -> C:
+def declare(
+    node: Any,
+    cls: type[C],
+    other_prefixes: Sequence[str] = (),
+    defaults: Mapping[str, Any] | None = None,
+) -> C:
     """Declare every field of ``cls`` on an rclpy node and read the values back.
 
-    Values come from ``-p``/``--params-file`` overrides when given; a value of the wrong
+    ``defaults`` replace some fields' own defaults (a robot preset); values come from
+    ``-p``/``--params-file`` overrides when given, over either; a value of the wrong
     type is reported as a MarkerServoError naming the parameter. Overrides under
     ``other_prefixes`` (``"behavior_params"`` for ``behavior_params.x``) are declared by
     the caller and not reported as unknown.
@@ -155,8 +161,9 @@ def declare(node: Any, cls: type[C], other_prefixes: Sequence[str] = ()) -> C:
     from rclpy.parameter import Parameter
 
     values: dict[str, Any] = {}
+    chosen = dict(defaults or {})
     for f, kind, elem in _fields(cls):
-        default = _default(f)
+        default = chosen.pop(f.name) if f.name in chosen else _default(f)
         type_name = _SCALARS[elem] if kind == "scalar" else _ARRAYS[elem]
         descriptor = ParameterDescriptor(
             name=f.name,
@@ -184,6 +191,8 @@ def declare(node: Any, cls: type[C], other_prefixes: Sequence[str] = ()) -> C:
         elif kind == "array":
             value = list(value)
         values[f.name] = value
+    if chosen:
+        raise TypeError(f"defaults for no field of {cls.__name__}: {sorted(chosen)}")
     _warn_unknown_overrides(node, cls, other_prefixes)
     return from_mapping(cls, values)
 

@@ -39,7 +39,7 @@ except ImportError as _exc:  # pragma: no cover - only without the ros extra
 
 from markerservo.behaviors import BEHAVIORS, make_behavior
 from markerservo.messages import Command
-from markerservo.ros import convert, entry, params, qos
+from markerservo.ros import convert, entry, params, presets, qos
 from markerservo.ros.servo_core import ServoConfig, ServoCore, ServoStep
 from markerservo.ros.throttle import Throttle
 from markerservo.ros.transport import use_large_image_profile
@@ -63,9 +63,16 @@ def behavior_param_defaults(name: str) -> dict[str, Any]:
 class ServoNode(Node):
     """Thin shell around ServoCore; never dies on a bad frame, always stops the robot."""
 
-    def __init__(self, node_name: str = NODE_NAME, **kwargs: Any) -> None:
+    def __init__(
+        self, node_name: str = NODE_NAME, preset: tuple[str, str] | None = None, **kwargs: Any
+    ) -> None:
         super().__init__(node_name, **kwargs)
-        self.cfg = params.declare(self, ServoConfig, other_prefixes=(BEHAVIOR_PREFIX,))
+        defaults = None if preset is None else presets.servo_defaults(*preset)
+        self.cfg = params.declare(
+            self, ServoConfig, other_prefixes=(BEHAVIOR_PREFIX,), defaults=defaults
+        )
+        if preset is not None:
+            self.get_logger().info(presets.describe(*preset))
         self.behavior_params = self._declare_behavior_params(self.cfg.behavior)
         now = self._now()
         self.core = ServoCore(self.cfg, self.behavior_params, start=now)
@@ -242,8 +249,12 @@ def run(
     argv: Sequence[str] | None = None,
     params_file: str | None = None,
     behavior: str | None = None,
+    preset: tuple[str, str] | None = None,
 ) -> int:
-    """Init rclpy with ``argv``, spin the servo until SIGINT/SIGTERM, then stop the robot."""
+    """Init rclpy with ``argv``, spin the servo until SIGINT/SIGTERM, then stop the robot.
+    ``preset``: (robot, distro) whose driver's topics and types are the defaults."""
+    if preset is not None:
+        presets.servo_defaults(*preset)  # a wrong name is one line before rclpy starts
     args = params.ros_args(list(sys.argv[1:] if argv is None else argv), params_file)
     if behavior is not None:
         args += ["--ros-args", "-p", f"behavior:={behavior}"]
@@ -255,7 +266,7 @@ def run(
     node = None
     executor = SingleThreadedExecutor()
     try:
-        node = ServoNode()
+        node = ServoNode(preset=preset)
         executor.add_node(node)
         while stop.signum is None and rclpy.ok():
             executor.spin_once(timeout_sec=SPIN_PERIOD_S)

@@ -1,0 +1,88 @@
+"""Robot presets for ``ros servo``: the topics and message types of each robot's own ROS 2
+driver as it ships, with the robot's limits and camera mount (``markerservo.robots``).
+
+``markerservo ros servo chase --robot turtlebot3_burger --distro jazzy`` then talks to the
+driver with no parameter file. A preset only changes the parameters' defaults: every value
+stays overridable with ``-p`` or ``--params-file`` (issue 14). The facts, from the drivers'
+own repositories:
+
+- TurtleBot3 (ROBOTIS turtlebot3 / turtlebot3_node): ``cmd_vel`` is
+  ``geometry_msgs/TwistStamped`` on Jazzy (``enable_stamped_cmd_vel: true`` in its
+  parameter files) and ``Twist`` on Humble; the camera publishes ``camera/image_raw`` and
+  ``camera/camera_info``. Seed 000 mounts a Raspberry Pi camera on the Burger.
+- RoboMaster EP (jeguzzi/robomaster_ros): ``cmd_vel`` ``Twist`` with linear.x, linear.y
+  (holonomic) and angular.z on every distribution; the camera publishes
+  ``camera/image_color`` and ``camera/camera_info``. All topics sit in the robot's
+  namespace (``RM_NAME``), which ``--ros-args -r __ns:=/NAME`` gives the node.
+- Thymio (jeguzzi/ros-thymio): ``cmd_vel`` and ``odom`` but no camera, so it has no servo
+  preset: it is the followed robot of pick-and-follow, or the robot an overhead camera sees.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from markerservo.errors import ParameterError
+from markerservo.robots import ROBOTS
+
+DISTROS = ("humble", "jazzy")
+
+
+@dataclass(frozen=True)
+class DriverTopics:
+    """What a robot's driver subscribes to and publishes, relative to its namespace."""
+
+    image: str
+    camera_info: str
+    cmd_vel: str = "cmd_vel"
+    odom: str = "odom"
+    stamped_from: str | None = None  # the first distribution whose cmd_vel is TwistStamped
+
+    def twist_stamped(self, distro: str) -> bool:
+        return self.stamped_from is not None and DISTROS.index(distro) >= DISTROS.index(
+            self.stamped_from
+        )
+
+
+DRIVERS: dict[str, DriverTopics] = {
+    "turtlebot3_burger": DriverTopics("camera/image_raw", "camera/camera_info",
+                                      stamped_from="jazzy"),
+    "robomaster_ep": DriverTopics("camera/image_color", "camera/camera_info"),
+}
+# Robots whose driver the project knows but that cannot run a servo behaviour, and why.
+NO_SERVO = {
+    "thymio": "a Thymio has no camera: it is the followed robot of pick-and-follow "
+    "(--robot robomaster_ep for the one that follows) or the robot overhead-nav sees"
+}
+
+
+def servo_defaults(robot: str, distro: str) -> dict[str, Any]:
+    """The ``ServoConfig`` defaults for ``robot`` on ``distro`` (names as the node's
+    parameters): topics, message type, limits and camera mount."""
+    if robot in NO_SERVO:
+        raise ParameterError(f"--robot {robot}: {NO_SERVO[robot]}")
+    if robot not in DRIVERS:
+        raise ParameterError(
+            f"--robot {robot!r} is not a known robot; choose one of {', '.join(sorted(DRIVERS))}"
+        )
+    if distro not in DISTROS:
+        raise ParameterError(f"--distro {distro!r}: choose one of {', '.join(DISTROS)}")
+    topics = DRIVERS[robot]
+    return {
+        "robot_type": robot,
+        "image_topic": topics.image,
+        "camera_info_topic": topics.camera_info,
+        "cmd_vel_topic": topics.cmd_vel,
+        "odom_topic": topics.odom,
+        "twist_stamped": topics.twist_stamped(distro),
+        "camera_pose": ROBOTS[robot].camera_mount().pose,
+    }
+
+
+def describe(robot: str, distro: str) -> str:
+    """One line for the node's start-up log: what the preset chose."""
+    d = servo_defaults(robot, distro)
+    kind = "TwistStamped" if d["twist_stamped"] else "Twist"
+    return (f"preset {robot} ({distro}): images {d['image_topic']}, camera_info "
+            f"{d['camera_info_topic']}, {d['cmd_vel_topic']} as {kind}")  # fmt: skip

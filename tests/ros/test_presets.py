@@ -1,0 +1,103 @@
+"""Robot presets (issue 14): ``ros servo --robot R --distro D`` talks to R's own driver.
+
+The stand-in driver here is written from the drivers' facts (the constants below), not
+from the preset table: the simulator node publishes the TurtleBot3 camera's topics and
+takes cmd_vel as the distribution's driver does (TwistStamped on Jazzy, Twist on Humble).
+A wrong type in the preset would leave the robot standing, so closing the loop is the test.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from markerservo.errors import MarkerServoError
+from markerservo.robots import ROBOTS
+from markerservo.ros import params, presets
+from markerservo.runner import DISTANCE_TOLERANCE_M, HEADING_TOLERANCE_RAD
+from tests.ros.test_sim_node import RUN_DEADLINE, _fail, _held_stopped, _state, chase_errors
+from tests.ros_helpers import NodeProcess, TestNode, requires_ros, ros_domain
+
+# What each driver speaks (ROBOTIS turtlebot3_node, jeguzzi/robomaster_ros).
+TURTLEBOT3_CAMERA = ("camera/image_raw", "camera/camera_info")
+TURTLEBOT3_STAMPED = {"humble": False, "jazzy": True}
+ROBOMASTER_CAMERA = ("camera/image_color", "camera/camera_info")
+
+
+@pytest.mark.parametrize("distro", ["humble", "jazzy"])
+def test_the_turtlebot3_preset_speaks_its_driver(distro: str) -> None:
+    d = presets.servo_defaults("turtlebot3_burger", distro)
+    assert (d["image_topic"], d["camera_info_topic"]) == TURTLEBOT3_CAMERA
+    assert d["cmd_vel_topic"] == "cmd_vel" and d["twist_stamped"] is TURTLEBOT3_STAMPED[distro]
+    assert d["camera_pose"] == ROBOTS["turtlebot3_burger"].camera_mount().pose
+
+
+def test_the_robomaster_preset_speaks_its_driver_on_every_distro() -> None:
+    for distro in presets.DISTROS:
+        d = presets.servo_defaults("robomaster_ep", distro)
+        assert (d["image_topic"], d["camera_info_topic"]) == ROBOMASTER_CAMERA
+        assert d["twist_stamped"] is False and d["robot_type"] == "robomaster_ep"
+        assert d["camera_pose"] == ROBOTS["robomaster_ep"].camera_mount().pose
+
+
+@pytest.mark.parametrize(
+    ("robot", "distro", "needle"),
+    [("thymio", "jazzy", "no camera"), ("turtlebot4", "jazzy", "not a known robot"),
+     ("turtlebot3_burger", "iron", "choose one of humble, jazzy")],
+)  # fmt: skip
+def test_a_robot_without_a_servo_preset_is_one_line(robot: str, distro: str, needle: str) -> None:
+    with pytest.raises(MarkerServoError, match=needle):
+        presets.servo_defaults(robot, distro)
+
+
+@requires_ros
+def test_a_ros_parameter_still_overrides_the_preset() -> None:
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from markerservo.ros.servo_core import ServoConfig
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=98)
+    try:
+        defaults = presets.servo_defaults("turtlebot3_burger", "jazzy")
+        node = rclpy.create_node("preset", context=ctx, parameter_overrides=[
+            Parameter("image_topic", value="front/image_raw")])  # fmt: skip
+        cfg = params.declare(node, ServoConfig, other_prefixes=("behavior_params",),
+                             defaults=defaults)  # fmt: skip
+        assert cfg.image_topic == "front/image_raw"  # the user's -p
+        assert cfg.twist_stamped is True and cfg.camera_info_topic == "camera/camera_info"
+        node.destroy_node()
+    finally:
+        ctx.try_shutdown()
+
+
+@pytest.mark.ros
+@requires_ros
+@pytest.mark.parametrize("distro", ["humble", "jazzy"])
+def test_the_servo_closes_the_loop_through_a_turtlebot3_driver(distro: str) -> None:
+    from std_msgs.msg import String
+
+    stamped = "true" if TURTLEBOT3_STAMPED[distro] else "false"
+    with (
+        ros_domain() as env,
+        NodeProcess("markerservo.ros.sim_node",
+                    ["--ros-args", "-p", "scene:=chase", "-p", f"twist_stamped:={stamped}"],
+                    env) as driver,
+        NodeProcess("markerservo", ["ros", "servo", "chase", "--robot", "turtlebot3_burger",
+                                    "--distro", distro], env) as servo,
+        TestNode("probe", env) as tn,
+    ):  # fmt: skip
+        truth = tn.collect(String, "/sim/truth")
+        state = tn.collect(String, "/servo/state")
+        since = [math.nan]
+        alive = lambda: driver.alive() and servo.alive()  # noqa: E731
+        if not tn.spin_until(lambda: _held_stopped(state, since), RUN_DEADLINE, alive=alive):
+            _fail(f"no STOPPED through the {distro} driver; last {_state(state.messages)}",
+                  driver, servo)  # fmt: skip
+        final = json.loads(truth.messages[-1].data)
+        e_d, e_th = chase_errors(final, final["controlled"])
+        assert abs(e_d) < DISTANCE_TOLERANCE_M and abs(e_th) < HEADING_TOLERANCE_RAD
+        assert "preset turtlebot3_burger" in servo.output()  # it says what it chose
