@@ -10,14 +10,24 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import pytest
+import yaml
 
 from markerservo.errors import MarkerServoError
 from markerservo.robots import ROBOTS
 from markerservo.ros import params, presets
 from markerservo.runner import DISTANCE_TOLERANCE_M, HEADING_TOLERANCE_RAD
-from tests.ros.test_sim_node import RUN_DEADLINE, _fail, _held_stopped, _state, chase_errors
+from markerservo.sim.scenes import SCENES_DIR
+from tests.ros.test_sim_node import (
+    D_DESIRED,
+    RUN_DEADLINE,
+    _fail,
+    _held_stopped,
+    _state,
+    chase_errors,
+)
 from tests.ros_helpers import NodeProcess, TestNode, requires_ros, ros_domain
 
 # What each driver speaks (ROBOTIS turtlebot3_node, jeguzzi/robomaster_ros).
@@ -101,3 +111,43 @@ def test_the_servo_closes_the_loop_through_a_turtlebot3_driver(distro: str) -> N
         e_d, e_th = chase_errors(final, final["controlled"])
         assert abs(e_d) < DISTANCE_TOLERANCE_M and abs(e_th) < HEADING_TOLERANCE_RAD
         assert "preset turtlebot3_burger" in servo.output()  # it says what it chose
+
+
+@pytest.mark.ros
+@requires_ros
+def test_the_servo_closes_the_loop_through_a_robomaster_driver(tmp_path: Path) -> None:
+    """The EP's driver in its namespace (RM_NAME=rm1): images on camera/image_color, a
+    holonomic Twist on cmd_vel; the simulated robot is an EP with its own camera mount."""
+    from std_msgs.msg import String
+
+    scene = yaml.safe_load((SCENES_DIR / "chase.yaml").read_text())
+    scene["robots"]["tb3"]["type"] = "robomaster_ep"  # its camera mount comes with it
+    # the EP's camera sits 22 cm up: a marker at its height, and a stop 0.5 m before it,
+    # keep the marker in view to the end (at seed 000's 0.2 m it would be under the image)
+    scene["markers"][0]["upright"]["z"] = 0.22
+    d_desired = 0.5
+    path = tmp_path / "chase_ep.yaml"
+    path.write_text(yaml.safe_dump(scene))
+    ns = "/rm1"
+    with (
+        ros_domain() as env,
+        NodeProcess("markerservo.ros.sim_node",
+                    ["--ros-args", "-p", f"scene:={path}", "-r", f"__ns:={ns}",
+                     "-r", f"camera/image_raw:={ROBOMASTER_CAMERA[0]}"], env) as driver,
+        NodeProcess("markerservo", ["ros", "servo", "chase", "--robot", "robomaster_ep",
+                                    "--ros-args", "-r", f"__ns:={ns}",
+                                    "-p", f"behavior_params.d_desired:={d_desired}"],
+                    env) as servo,
+        TestNode("probe", env) as tn,
+    ):  # fmt: skip
+        truth = tn.collect(String, f"{ns}/sim/truth")
+        state = tn.collect(String, f"{ns}/servo/state")
+        since = [math.nan]
+        alive = lambda: driver.alive() and servo.alive()  # noqa: E731
+        if not tn.spin_until(lambda: _held_stopped(state, since), RUN_DEADLINE, alive=alive):
+            _fail(f"no STOPPED through the EP driver; last {_state(state.messages)}",
+                  driver, servo)  # fmt: skip
+        final = json.loads(truth.messages[-1].data)
+        e_d, e_th = chase_errors(final, final["controlled"])
+        e_d += D_DESIRED - d_desired  # chase_errors measures from seed 000's 0.2 m
+        assert abs(e_d) < DISTANCE_TOLERANCE_M and abs(e_th) < HEADING_TOLERANCE_RAD
