@@ -34,13 +34,19 @@ THYMIO = ROBOTS["thymio"]
 
 
 def test_registry_holds_the_published_figures() -> None:
-    assert set(ROBOTS) == {"turtlebot3_burger", "robomaster_ep", "thymio"}
+    assert set(ROBOTS) == {"turtlebot3_burger", "turtlebot3_waffle_pi", "robomaster_ep", "thymio"}
     assert all(spec.type == key for key, spec in ROBOTS.items())
     # ROBOTIS e-Manual (Burger): 0.22 m/s, 2.84 rad/s, 138 x 178 x 192 mm; Nav2 radius.
     assert (TB3.limits.v_max, TB3.limits.w_max) == (0.22, 2.84)
     assert (TB3.firmware.v_max, TB3.firmware.w_max) == (0.22, 2.84)
     assert TB3.footprint == RobotFootprint(radius=0.105) and TB3.body.size[2] == 0.192
     assert TB3.marker_mount().offset == (-0.032, 0.0) and TB3.marker_mount().height == 0.193
+    # ROBOTIS e-Manual (Waffle Pi): 0.26 m/s, 1.82 rad/s; Nav2 radius 0.22; URDF camera.
+    waffle = ROBOTS["turtlebot3_waffle_pi"]
+    assert (waffle.limits.v_max, waffle.limits.w_max) == (0.26, 1.82)
+    assert waffle.footprint == RobotFootprint(radius=0.22)
+    assert waffle.camera_mount().pose == pytest.approx((0.076, 0.0, 0.093, 0.0, 0.0, 0.0))
+    assert robot_spec("waffle-pi") is waffle
     # DJI: 3.5 m/s forward, 2.8 m/s sideways, 600 deg/s; 320 x 240 mm.
     assert (EP.firmware.v_max, EP.firmware.vy_max) == (3.5, 2.8)
     assert EP.firmware.w_max == pytest.approx(math.radians(600))

@@ -239,6 +239,30 @@ TURTLEBOT3_BURGER = RobotSpec(
     marker=MarkerMount(-0.032, 0.0, 0.193, "flat", 0.0),
 )
 
+# --- TurtleBot3 Waffle Pi ------------------------------------------------------------------
+# ROBOTIS TurtleBot3 e-Manual, Features > Specifications (Waffle Pi): maximum translational
+# velocity 0.26 m/s, maximum rotational velocity 1.82 rad/s (104.27 deg/s), size
+# 281 x 306 x 141 mm (L x W x H); a Raspberry Pi camera at the front.
+_WAFFLE_V, _WAFFLE_W = 0.26, 1.82
+
+TURTLEBOT3_WAFFLE_PI = RobotSpec(
+    type="turtlebot3_waffle_pi",
+    # turtlebot3_navigation2 waffle_pi.yaml: acc_lim_x 2.5, acc_lim_theta 3.2 (the Burger's)
+    limits=RobotLimits(v_max=_WAFFLE_V, vy_max=0.0, w_max=_WAFFLE_W, a_max=2.5, ay_max=0.0,
+                       alpha_max=3.2, holonomic=False, name="turtlebot3_waffle_pi"),
+    # the simulator's motor model, with the Burger's own (unpublished) accelerations
+    firmware=RobotLimits(v_max=_WAFFLE_V, vy_max=0.0, w_max=_WAFFLE_W, a_max=1.0, ay_max=0.0,
+                         alpha_max=5.0, holonomic=False, name="turtlebot3_waffle_pi"),
+    # turtlebot3_navigation2 waffle_pi.yaml: robot_radius 0.22 m.
+    footprint=RobotFootprint(radius=0.22),
+    # e-Manual size; the body 6.4 cm behind base_link as turtlebot3_waffle_pi.urdf places
+    # its collision box (origin xyz="-0.064 0 0.047").
+    body=RobotBody(size=(0.281, 0.306, 0.141), offset=-0.064, shape="prism", color=(50, 50, 50)),
+    # turtlebot3_waffle_pi.urdf: camera_joint (0.073, -0.011, 0.084) + camera_rgb_joint
+    # (0.003, 0.011, 0.009) = camera_rgb_frame at (0.076, 0, 0.093) in base_link, level.
+    camera=CameraMount(0.076, 0.0, 0.093),
+)  # fmt: skip
+
 # --- DJI RoboMaster EP ----------------------------------------------------------------------
 # DJI RoboMaster EP specs: chassis speed 0-3.5 m/s forward, 0-2.8 m/s sideways, max
 # rotational speed 600 deg/s; robot 320 x 240 x 270 mm (L x W x H, infantry form); camera
@@ -315,6 +339,7 @@ THYMIO = RobotSpec(
 
 ROBOTS: dict[str, RobotSpec] = {
     "turtlebot3_burger": TURTLEBOT3_BURGER,
+    "turtlebot3_waffle_pi": TURTLEBOT3_WAFFLE_PI,
     "robomaster_ep": ROBOMASTER_EP,
     "thymio": THYMIO,
 }
@@ -323,6 +348,7 @@ ROBOTS: dict[str, RobotSpec] = {
 ALIASES: dict[str, str] = {
     "turtlebot3": "turtlebot3_burger",
     "burger": "turtlebot3_burger",
+    "waffle_pi": "turtlebot3_waffle_pi",
     "robomaster": "robomaster_ep",
 }
 

@@ -37,11 +37,12 @@ ROBOMASTER_CAMERA = ("camera/image_color", "camera/camera_info")
 
 
 @pytest.mark.parametrize("distro", ["humble", "jazzy"])
-def test_the_turtlebot3_preset_speaks_its_driver(distro: str) -> None:
-    d = presets.servo_defaults("turtlebot3_burger", distro)
+@pytest.mark.parametrize("robot", ["turtlebot3_burger", "turtlebot3_waffle_pi"])
+def test_the_turtlebot3_preset_speaks_its_driver(robot: str, distro: str) -> None:
+    d = presets.servo_defaults(robot, distro)
     assert (d["image_topic"], d["camera_info_topic"]) == TURTLEBOT3_CAMERA
     assert d["cmd_vel_topic"] == "cmd_vel" and d["twist_stamped"] is TURTLEBOT3_STAMPED[distro]
-    assert d["camera_pose"] == ROBOTS["turtlebot3_burger"].camera_mount().pose
+    assert d["camera_pose"] == ROBOTS[robot].camera_mount().pose and d["robot_type"] == robot
 
 
 def test_the_robomaster_preset_speaks_its_driver_on_every_distro() -> None:

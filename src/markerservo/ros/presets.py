@@ -9,7 +9,8 @@ own repositories:
 - TurtleBot3 (ROBOTIS turtlebot3 / turtlebot3_node): ``cmd_vel`` is
   ``geometry_msgs/TwistStamped`` on Jazzy (``enable_stamped_cmd_vel: true`` in its
   parameter files) and ``Twist`` on Humble; the camera publishes ``camera/image_raw`` and
-  ``camera/camera_info``. Seed 000 mounts a Raspberry Pi camera on the Burger.
+  ``camera/camera_info`` (640x480 on the Waffle Pi). Seed 000 mounts a Raspberry Pi
+  camera on the Burger; the Waffle Pi ships with one.
 - RoboMaster EP (jeguzzi/robomaster_ros): ``cmd_vel`` ``Twist`` with linear.x, linear.y
   (holonomic) and angular.z on every distribution; the camera publishes
   ``camera/image_color`` and ``camera/camera_info``. All topics sit in the robot's
@@ -48,6 +49,8 @@ class DriverTopics:
 DRIVERS: dict[str, DriverTopics] = {
     "turtlebot3_burger": DriverTopics("camera/image_raw", "camera/camera_info",
                                       stamped_from="jazzy"),
+    "turtlebot3_waffle_pi": DriverTopics("camera/image_raw", "camera/camera_info",
+                                         stamped_from="jazzy"),
     "robomaster_ep": DriverTopics("camera/image_color", "camera/camera_info"),
 }
 # Robots whose driver the project knows but that cannot run a servo behaviour, and why.
