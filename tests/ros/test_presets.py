@@ -85,12 +85,29 @@ def test_a_ros_parameter_still_overrides_the_preset() -> None:
         ctx.try_shutdown()
 
 
+def _assert_chase_holds(
+    tn: TestNode, driver: NodeProcess, servo: NodeProcess, ns: str, d_desired: float
+) -> None:
+    """The servo holds STOPPED and the simulated robot truly stands within seed 000's stop
+    band, ``d_desired`` before the marker."""
+    from std_msgs.msg import String
+
+    truth = tn.collect(String, f"{ns}/sim/truth")
+    state = tn.collect(String, f"{ns}/servo/state")
+    since = [math.nan]
+    alive = lambda: driver.alive() and servo.alive()  # noqa: E731
+    if not tn.spin_until(lambda: _held_stopped(state, since), RUN_DEADLINE, alive=alive):
+        _fail(f"no STOPPED through the driver; last {_state(state.messages)}", driver, servo)
+    final = json.loads(truth.messages[-1].data)
+    e_d, e_th = chase_errors(final, final["controlled"])
+    e_d += D_DESIRED - d_desired  # chase_errors measures from seed 000's 0.2 m
+    assert abs(e_d) < DISTANCE_TOLERANCE_M and abs(e_th) < HEADING_TOLERANCE_RAD
+
+
 @pytest.mark.ros
 @requires_ros
 @pytest.mark.parametrize("distro", ["humble", "jazzy"])
 def test_the_servo_closes_the_loop_through_a_turtlebot3_driver(distro: str) -> None:
-    from std_msgs.msg import String
-
     stamped = "true" if TURTLEBOT3_STAMPED[distro] else "false"
     with (
         ros_domain() as env,
@@ -101,16 +118,7 @@ def test_the_servo_closes_the_loop_through_a_turtlebot3_driver(distro: str) -> N
                                     "--distro", distro], env) as servo,
         TestNode("probe", env) as tn,
     ):  # fmt: skip
-        truth = tn.collect(String, "/sim/truth")
-        state = tn.collect(String, "/servo/state")
-        since = [math.nan]
-        alive = lambda: driver.alive() and servo.alive()  # noqa: E731
-        if not tn.spin_until(lambda: _held_stopped(state, since), RUN_DEADLINE, alive=alive):
-            _fail(f"no STOPPED through the {distro} driver; last {_state(state.messages)}",
-                  driver, servo)  # fmt: skip
-        final = json.loads(truth.messages[-1].data)
-        e_d, e_th = chase_errors(final, final["controlled"])
-        assert abs(e_d) < DISTANCE_TOLERANCE_M and abs(e_th) < HEADING_TOLERANCE_RAD
+        _assert_chase_holds(tn, driver, servo, "", D_DESIRED)
         assert "preset turtlebot3_burger" in servo.output()  # it says what it chose
 
 
@@ -119,8 +127,6 @@ def test_the_servo_closes_the_loop_through_a_turtlebot3_driver(distro: str) -> N
 def test_the_servo_closes_the_loop_through_a_robomaster_driver(tmp_path: Path) -> None:
     """The EP's driver in its namespace (RM_NAME=rm1): images on camera/image_color, a
     holonomic Twist on cmd_vel; the simulated robot is an EP with its own camera mount."""
-    from std_msgs.msg import String
-
     scene = yaml.safe_load((SCENES_DIR / "chase.yaml").read_text())
     scene["robots"]["tb3"]["type"] = "robomaster_ep"  # its camera mount comes with it
     # the EP's camera sits 22 cm up: a marker at its height, and a stop 0.5 m before it,
@@ -141,14 +147,4 @@ def test_the_servo_closes_the_loop_through_a_robomaster_driver(tmp_path: Path) -
                     env) as servo,
         TestNode("probe", env) as tn,
     ):  # fmt: skip
-        truth = tn.collect(String, f"{ns}/sim/truth")
-        state = tn.collect(String, f"{ns}/servo/state")
-        since = [math.nan]
-        alive = lambda: driver.alive() and servo.alive()  # noqa: E731
-        if not tn.spin_until(lambda: _held_stopped(state, since), RUN_DEADLINE, alive=alive):
-            _fail(f"no STOPPED through the EP driver; last {_state(state.messages)}",
-                  driver, servo)  # fmt: skip
-        final = json.loads(truth.messages[-1].data)
-        e_d, e_th = chase_errors(final, final["controlled"])
-        e_d += D_DESIRED - d_desired  # chase_errors measures from seed 000's 0.2 m
-        assert abs(e_d) < DISTANCE_TOLERANCE_M and abs(e_th) < HEADING_TOLERANCE_RAD
+        _assert_chase_holds(tn, driver, servo, ns, d_desired)
