@@ -17,17 +17,19 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import cv2
 import numpy as np
-from matplotlib.figure import Figure
-from matplotlib.path import Path as MplPath
 from numpy.typing import NDArray
 
 from markerservo.errors import MarkerServoError
 from markerservo.markers import canonical_dictionary_name, dictionary_size, get_dictionary
 from markerservo.sheets import A4_MM, MM_PER_INCH, marker_path
+
+if TYPE_CHECKING:  # matplotlib only for the PDF: a calibration view needs no figure
+    from matplotlib.figure import Figure
+    from matplotlib.path import Path as MplPath
 
 BoardKind = Literal["chessboard", "charuco"]
 A3_MM = (297.0, 420.0)
@@ -287,6 +289,8 @@ def plan_board(spec: BoardSpec, page: str = "auto") -> BoardLayout:
 
 
 def _squares_path(spec: BoardSpec, x0: float, y0: float) -> MplPath:
+    from matplotlib.path import Path as MplPath
+
     """All black squares as one compound path (mm, y up; row 0 at the top)."""
     s = spec.square * 1000.0
     top = y0 + spec.squares[1] * s
@@ -307,6 +311,8 @@ def board_figure(spec: BoardSpec, page: str = "auto") -> tuple[Figure, BoardLayo
 
     lay = plan_board(spec, page)
     pw, ph = lay.page_mm
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(pw / MM_PER_INCH, ph / MM_PER_INCH))
     ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))  # data units = mm on the paper
     ax.set_xlim(0, pw)

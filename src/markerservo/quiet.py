@@ -17,8 +17,6 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-import cv2
-
 # AV_LOG_QUIET. OpenCV reads it when its FFmpeg backend first opens a file or camera. Not
 # "errors only": with this variable set OpenCV logs through its own callback, which prints
 # to stdout (buffered, so no fd-2 capture could catch it) and would pollute --json -.
@@ -29,7 +27,14 @@ def quiet_libraries() -> None:
     """Silence OpenCV's logger and FFmpeg (via OpenCV), unless the user asked for their
     output with ``OPENCV_LOG_LEVEL`` / ``OPENCV_FFMPEG_LOGLEVEL`` (kept for debugging)."""
     os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", _FFMPEG_QUIET)
-    if "OPENCV_LOG_LEVEL" not in os.environ:
+    if "OPENCV_LOG_LEVEL" in os.environ:
+        return
+    cv2 = sys.modules.get("cv2")
+    if cv2 is None:
+        # read when OpenCV is first imported, so a command that never uses it never
+        # imports it here (``markerservo --help`` stays fast); children inherit it
+        os.environ["OPENCV_LOG_LEVEL"] = "SILENT"
+    else:
         cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
 
 

@@ -16,7 +16,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,9 +35,6 @@ from markerservo.loop import LoopStep, ServoLoop
 from markerservo.markers import Detector, check_backend
 from markerservo.messages import Command, Odometry
 from markerservo.pose import MarkerSizes
-from markerservo.report.overlay import annotate
-from markerservo.report.recorder import RunRecorder
-from markerservo.sim.calibration_views import calibrated_model
 from markerservo.sim.evaluation import (
     RELEASE_RADIUS_M,
     RunEvaluation,
@@ -48,6 +45,9 @@ from markerservo.sim.evaluation import (
 from markerservo.sim.sensing import profile_for
 from markerservo.sim.world import SimObservation, Truth, World
 from markerservo.tracking import MarkerTracker
+
+if TYPE_CHECKING:  # imported where used: a run without a report needs no matplotlib or av
+    from markerservo.report.recorder import RunRecorder
 
 # The seed-000 stop thresholds the true final errors are judged against.
 DISTANCE_TOLERANCE_M = SEED_DISTANCE_TOLERANCE_M
@@ -143,6 +143,8 @@ def build_loop(
     belief = world.belief
     model = belief.models[name]
     if calibrate and world.sensing.profile == "ideal":
+        from markerservo.sim.calibration_views import calibrated_model
+
         model = calibrated_model(model)
     pose = np.asarray(belief.poses[name], dtype=np.float64).copy()
     if bhv.contract.camera == "fixed":
@@ -169,6 +171,8 @@ class _Frames:
         if self._key != id(step):
             tid = step.telemetry.get("target_id", math.nan)
             goal = self.behavior.goal()
+            from markerservo.report.overlay import annotate
+
             # an onboard camera's markers are labelled in base_link (x_R, as e_d is); a
             # fixed camera's by their distance from it
             self._img = annotate(
@@ -401,6 +405,8 @@ def _goal_distance(goal: Goal) -> float | None:
 def _recorder(
     config: RunConfig, world: World, bhv: Behavior[Any], limits: RobotLimits
 ) -> RunRecorder:
+    from markerservo.report.recorder import RunRecorder
+
     goal = bhv.goal()
     rec = RunRecorder(
         config.out_dir or Path("."),

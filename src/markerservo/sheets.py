@@ -16,14 +16,17 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.figure import Figure
-from matplotlib.path import Path as MplPath
 from numpy.typing import NDArray
 
 from markerservo.errors import MarkerServoError
 from markerservo.markers import canonical_dictionary_name, check_marker_id, marker_image
+
+if TYPE_CHECKING:  # matplotlib is imported by what draws a page, not by who needs sizes
+    from matplotlib.figure import Figure
+    from matplotlib.path import Path as MplPath
 
 MM_PER_INCH = 25.4
 A4_MM = (210.0, 297.0)
@@ -125,6 +128,8 @@ def marker_path(
     One path filled once: separate adjacent squares would show hairline seams where the
     renderer anti-aliases their shared edges.
     """
+    from matplotlib.path import Path as MplPath
+
     bits = marker_image(dictionary, marker_id) < 128  # True = black, row 0 at the top
     n = bits.shape[0]
     m = size_mm / n
@@ -185,6 +190,8 @@ def sheet_figures(spec: SheetSpec) -> list[Figure]:
     pages = max(p.page for p in placements) + 1
     figs = []
     for page in range(pages):
+        from matplotlib.figure import Figure
+
         fig = Figure(figsize=(pw / MM_PER_INCH, ph / MM_PER_INCH))
         ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))  # data units = mm on the paper
         ax.set_xlim(0, pw)

@@ -113,5 +113,11 @@ def room_bounds(walls: Sequence[WallSpec]) -> tuple[float, float, float, float] 
     return min(xs) + t, min(ys) + t, max(xs) - t, max(ys) - t
 
 
-def register(root: typer.Typer) -> None:
-    """Add ``demo`` to the root app."""
+def _add_behaviours() -> None:
+    # the behaviour commands (``sim chase`` ...) live with ``demo`` in simrun
+    from markerservo.cli.simrun import register
+
+    register(app)
+
+
+_add_behaviours()

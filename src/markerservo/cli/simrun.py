@@ -247,12 +247,16 @@ def _report_interrupt(out: Path) -> NoReturn:
     raise typer.Exit(ExitCode.INTERRUPTED)
 
 
-def register(sim_app: typer.Typer, root: typer.Typer) -> None:
-    """``sim search-and-stop | chase | pick-and-follow | overhead-nav`` and the root ``demo``."""
+def register(sim_app: typer.Typer) -> None:
+    """``sim search-and-stop | chase | pick-and-follow | overhead-nav``."""
     from markerservo.cli.params import params_epilog
 
     for name in DEFAULT_SCENES:
         sim_app.command(name, epilog=params_epilog(name))(_make_command(name))
+
+
+def register_demo(root: typer.Typer) -> None:
+    """The root ``demo``."""
 
     def demo(
         no_video: Annotated[bool, typer.Option("--no-video", help="Skip video.mp4.")] = False,
