@@ -2,8 +2,10 @@
 
 Same frames (rendered 5X5_250 markers at 0.5-2 m, clean and noisy, plus the 11 real
 AprilTag photos if ../shared/data is there), same parameters, same BGR input, the two
-calls interleaved (alternating which goes first) in one run. Prints the median time per
-frame of each and the ratio of their sums. Goal: wrapper / raw <= 1.05.
+calls interleaved (alternating which goes first) in one run, OpenCV on one thread. Prints
+the median time per frame of each and the ratio of their sums. The overall ratio counts
+each frame once, with its own dictionary; the two-dictionary pass over all frames is
+reported apart (it is a different call, not more frames). Goal: wrapper / raw <= 1.05.
 
     .venv/bin/python benchmarks/bench_detect.py [--reps 30]
 """
@@ -11,6 +13,7 @@ frame of each and the ratio of their sums. Goal: wrapper / raw <= 1.05.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -122,17 +125,19 @@ def main() -> None:
         print(f"(real photos not found at {REAL}; rendered frames only)")
     both = ["DICT_5X5_250", "DICT_APRILTAG_36h11"]
     suites.append(("all, 2 dicts in 1 pass", rendered + real, both))
-    print(f"OpenCV {cv2.__version__}, {args.reps} repetitions, interleaved")
+    print(f"OpenCV {cv2.__version__}, {cv2.getNumThreads()} thread(s), {args.reps} "
+          f"repetitions, interleaved; load average {os.getloadavg()[0]:.2f}")  # fmt: skip
     tot_w = tot_r = 0.0
-    for name, frames, dictionaries in suites:
+    for k, (name, frames, dictionaries) in enumerate(suites):
         w, r, nw, nr = bench(frames, dictionaries, args.reps)
-        tot_w, tot_r = tot_w + w, tot_r + r
+        if k < len(suites) - 1:  # the last suite repeats the frames of the others
+            tot_w, tot_r = tot_w + w, tot_r + r
         print(
             f"{name:22s} {len(frames):3d} frames  Detector {1e3 * w / len(frames):7.3f} ms/frame"
             f"  raw {1e3 * r / len(frames):7.3f} ms/frame  ratio {w / r:.3f}"
             f"  (markers found: {nw} vs {nr})"
         )
-    print(f"overall ratio Detector/raw = {tot_w / tot_r:.3f}  (goal <= 1.05)")
+    print(f"overall ratio Detector/raw = {tot_w / tot_r:.3f}, each frame once (goal <= 1.05)")
     # The optional edge refinement is extra work, not wrapper overhead: its cost, apart.
     frames = suites[-1][1]
     for refine in (False, True):

@@ -19,31 +19,20 @@ measured on the same frame: the seed's per-frame pipeline, ``cv2.fisheye.undisto
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
-from collections.abc import Callable
 from typing import Any
 
 import cv2
 import numpy as np
 
 from markerservo.behaviors.overhead_nav import OverheadNav
+from markerservo.bench.timing import fix_threads, interleaved_ms
 from markerservo.errors import PlanFailure
 from markerservo.messages import Command, Observation
 from markerservo.planning import plan_path
 from markerservo.sim.arenas import wall_layout
 from markerservo.sim.scene import load_scene, read_scene_dict, resolve_scene, validate
 from markerservo.sim.world import World
-
-
-def median_ms(fn: Callable[[], Any], reps: int) -> float:
-    fn()  # warm caches
-    times = []
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times)
 
 
 def scaled(data: dict[str, Any], width: int) -> dict[str, Any]:
@@ -89,18 +78,16 @@ def measure(width: int, reps: int) -> None:
     assert mapper is not None and nav.plan is not None
     arena = nav.arena
     assert arena is not None
-    t_plan_step = median_ms(first_step, reps)
-    t_map = median_ms(lambda: mapper.build(image), reps)
-    t_locate = median_ms(lambda: nav._locate(obs, mapper), reps)
-    t_astar = median_ms(lambda: plan_path(arena), reps)
     nav._locate(obs, mapper, robot_only=True)  # sets the window
-    t_roi = median_ms(lambda: nav._locate(obs, mapper, robot_only=True), reps)
+    window = nav._last_px
+
+    def follow() -> None:
+        nav._last_px = window  # the other stages move it between rounds
+        nav._locate(obs, mapper, robot_only=True)
 
     def full_frame() -> None:
         nav._last_px = None
         nav._locate(obs, mapper, robot_only=True)
-
-    t_full = median_ms(full_frame, reps)
 
     cam = mapper.camera
     ref_det = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_5X5_250))
@@ -108,8 +95,6 @@ def measure(width: int, reps: int) -> None:
     def reference() -> None:
         und = cv2.fisheye.undistortImage(image, cam.K, cam.dist, Knew=cam.K)
         ref_det.detectMarkers(cv2.cvtColor(und, cv2.COLOR_BGR2GRAY))
-
-    t_ref = median_ms(reference, reps)
 
     wall_data = scaled(wall_layout(0).scene_dict(), width)
     wall_world = World(validate(wall_data, source="wall"), seed=0)
@@ -124,7 +109,14 @@ def measure(width: int, reps: int) -> None:
             wall_nav.reason
         )
 
-    t_fail = median_ms(no_path, reps)
+    # every stage in every round, the order rotating: one machine state for all ratios
+    t = interleaved_ms({
+        "plan": first_step, "map": lambda: mapper.build(image),
+        "locate": lambda: nav._locate(obs, mapper), "astar": lambda: plan_path(arena),
+        "follow": follow, "full": full_frame, "ref": reference, "fail": no_path,
+    }, reps)  # fmt: skip
+    t_plan_step, t_map, t_locate, t_astar = t["plan"], t["map"], t["locate"], t["astar"]
+    t_roi, t_full, t_ref, t_fail = t["follow"], t["full"], t["ref"], t["fail"]
     h = image.shape[0]
     print(
         f"{width}x{h:<5}| {t_plan_step:7.1f} {t_map:6.1f} {t_locate:6.1f} {t_astar:6.1f} | "
@@ -138,6 +130,7 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=15)
     args = ap.parse_args()
     load_scene("overhead_arena")  # fail early if the scene is missing
+    print(fix_threads(1))
     print(f"overhead_arena frame, behaviour defaults (2.5 cm cells); median of {args.reps}, ms")
     header = (
         f"{'frame':9} | {'PLAN':>7} {'map':>6} {'locate':>6} {'A*':>6} | {'follow':>6} "

@@ -19,15 +19,13 @@ from __future__ import annotations
 
 import argparse
 import math
-import statistics
-import time
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from markerservo.bench.timing import fix_threads, interleaved_ms
 from markerservo.camera import CameraModel
 from markerservo.errors import PlanFailure
 from markerservo.planning import (
@@ -80,16 +78,6 @@ def scene(boxes: list[Box]) -> OverheadScene:
     )
 
 
-def median_ms(fn: Callable[[], Any], reps: int) -> float:
-    fn()  # warm caches (undistortion maps, first-call overheads)
-    times = []
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times)
-
-
 def dijkstra_reference(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> float:
     """The same graph (8-connected, no corner cutting) for scipy's compiled Dijkstra."""
     rows, cols = blocked.shape
@@ -136,23 +124,18 @@ def measure(
     view = m.undistort(image)
     dets = m.detector.detect(view)
     excl = m.exclusions(dets, GROUND, arena.robot)
-    t_und = median_ms(lambda: m.undistort(image), reps)
-    t_det = median_ms(lambda: m.detector.detect(view), reps)
-    t_mask = median_ms(lambda: obstacle_mask(view, m.hsv, excl), reps)
     mask = arena.obstacles
     if "cell_m" in kw:
-        t_grid = median_ms(
-            lambda: grid_from_ground(
+
+        def to_grid() -> Any:
+            return grid_from_ground(
                 mask, m.view, GROUND, m.cell_m or 0.05, m.inflation_m, ARENA, m._valid
-            ),
-            reps,
-        )
+            )
     else:
-        t_grid = median_ms(
-            lambda: grid_from_image_mask(mask, m.view, GROUND, m.cell_px, m.inflation_m, m._valid),
-            reps,
-        )
-    t_map = median_ms(lambda: m.build(image), reps)
+
+        def to_grid() -> Any:
+            return grid_from_image_mask(mask, m.view, GROUND, m.cell_px, m.inflation_m, m._valid)
+
     s = tuple(int(v) for v in grid.ground_to_cell(arena.robot.xy)[0])
     g = tuple(int(v) for v in grid.ground_to_cell(arena.target.xy)[0])
     start, goal = (s[0], s[1]), (g[0], g[1])
@@ -160,16 +143,23 @@ def measure(
     blocked[start] = False
     path = astar(blocked, start, goal)
     assert path is not None
-    t_astar = median_ms(lambda: astar(blocked, start, goal), reps)
-    t_short = median_ms(lambda: shorten_path(path, blocked), reps)
-    t_plan = median_ms(lambda: m.plan(arena), reps)
-    t_dij = median_ms(lambda: dijkstra_reference(blocked, start, goal), reps)
     wall_mapper = OverheadMapper(cam, ground=GROUND, bounds=ARENA, **kw)  # type: ignore[arg-type]
     failed = wall_mapper.plan(wall_mapper.build(wall))
     assert not failed.ok and failed.failure is PlanFailure.NO_PATH, failed.reason
-    t_fail = median_ms(lambda: wall_mapper.plan(wall_mapper.build(wall)), reps)
     wall_arena = wall_mapper.build(wall)
-    t_fail_plan = median_ms(lambda: wall_mapper.plan(wall_arena), reps)
+    # every stage in every round, the order rotating: one machine state for all ratios
+    t = interleaved_ms({
+        "und": lambda: m.undistort(image), "det": lambda: m.detector.detect(view),
+        "mask": lambda: obstacle_mask(view, m.hsv, excl), "grid": to_grid,
+        "map": lambda: m.build(image), "astar": lambda: astar(blocked, start, goal),
+        "short": lambda: shorten_path(path, blocked), "plan": lambda: m.plan(arena),
+        "dij": lambda: dijkstra_reference(blocked, start, goal),
+        "fail": lambda: wall_mapper.plan(wall_mapper.build(wall)),
+        "fail_plan": lambda: wall_mapper.plan(wall_arena),
+    }, reps)  # fmt: skip
+    t_und, t_det, t_mask, t_grid, t_map = t["und"], t["det"], t["mask"], t["grid"], t["map"]
+    t_astar, t_short, t_plan, t_dij = t["astar"], t["short"], t["plan"], t["dij"]
+    t_fail, t_fail_plan = t["fail"], t["fail_plan"]
     rows, cols = grid.shape
     print(
         f"{cam_name:8} {label:>11} {rows:>4}x{cols:<4} | {t_und:6.1f} {t_det:6.1f} "
@@ -183,7 +173,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=15)
     args = ap.parse_args()
-    print(f"1280x960 overhead image, camera 2.5 m above a 3x3 m arena; median of {args.reps}")
+    print(fix_threads(1))
+    print(f"1280x960 overhead image, camera 2.5 m above a 3x3 m arena; median of {args.reps}, "
+          "all stages interleaved in every round")  # fmt: skip
     header = (
         f"{'camera':8} {'grid':>11} {'cells':>9} | {'undist':>6} {'detect':>6} {'mask':>6} "
         f"{'grid':>6} {'MAP':>6} | {'A*':>6} {'short':>6} {'PLAN':>6} | {'A*/map':>6} "
