@@ -22,9 +22,7 @@ Runs go to ``--jobs`` processes (default: the cores); each result is determined 
 from __future__ import annotations
 
 import math
-import os
-from collections.abc import Callable, Iterable, Mapping
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -146,23 +144,11 @@ def _num(v: Any) -> float:
 def run_jobs(
     jobs: list[Job], workers: int | None = None, progress: Progress | None = None
 ) -> list[dict[str, Any]]:
-    """Each job in a worker process (the same rows as in one process: seeds decide);
-    ``progress(done, total)`` after each run."""
-    n = max(1, workers or os.cpu_count() or 1)
-    rows: list[dict[str, Any]] = []
-    if n == 1 or len(jobs) == 1:
-        results: Iterable[dict[str, Any]] = map(one_run, jobs)
-        for row in results:
-            rows.append(row)
-            if progress is not None:
-                progress(len(rows), len(jobs))
-        return rows
-    with ProcessPoolExecutor(n) as pool:
-        for row in pool.map(one_run, jobs, chunksize=1):
-            rows.append(row)
-            if progress is not None:
-                progress(len(rows), len(jobs))
-    return rows
+    """Each job in a worker process (``batch.backends``: the same rows as in one process,
+    seeds decide); ``progress(done, total)`` after each run."""
+    from markerservo.batch.backends import LocalBackend, run_ordered
+
+    return run_ordered(LocalBackend(workers or 0), one_run, jobs, progress)
 
 
 def plan(quick: bool, runs: int | None, profile: str) -> list[Job]:

@@ -59,11 +59,18 @@ _COMMANDS: dict[str, _Entry] = {
     "report": _Entry("markerservo.cli.report", "register",
                      "Redraw a run's figures from its timeseries.csv (and plots.json), as PNG, "
                      "PDF or SVG: the same figures the run wrote, e.g. after editing the CSV."),
+    "sweep": _Entry("markerservo.cli.sweep", "register",
+                    "Run a behaviour many times in the simulator over seeds, scenes and "
+                    "parameter values, in parallel; one table of the runs, a summary and "
+                    "plots."),
     "bench": _Entry("markerservo.cli.bench", "register",
                     "Benchmark suites; running some updates their keys in results.json, keeps "
                     "the rest."),
     "ros": _Entry("markerservo.cli.ros", "app",
                   "ROS 2 nodes: detector, servo, sim (needs the 'ros' extra)."),
+    "ros1": _Entry("markerservo.cli.ros1", "app",
+                   "ROS 1 (Noetic) nodes over rospy: detector, servo, sim (Debian's ROS 1 "
+                   "packages)."),
 }  # fmt: skip
 
 

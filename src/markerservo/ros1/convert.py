@@ -1,0 +1,239 @@
+"""ROS 1 messages <-> the core's types (NumPy images, CameraModel, Command, Odometry).
+
+Importing it activates rospy (``markerservo.ros1._rospy``): the message classes are ROS 1's
+(genpy), never the venv's ROS 2 ones. Images are converted here with NumPy, not with Debian's cv_bridge,
+which links Debian's own OpenCV and NumPy (1.24) and would load them beside the venv's;
+the sensor_msgs/Image layout is the documented one and ``markerservo.ros.bags.image_to_bgr``
+(pure, duck-typed, shared with the bag reader) decodes it with ``step`` and byte order.
+ROS 1's field names differ from ROS 2's where it matters: CameraInfo ``K D R P`` (upper
+case), Header ``stamp`` is a ``rospy.Time`` (``secs``, ``nsecs``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from markerservo.camera import CameraModel
+from markerservo.errors import MarkerServoError
+from markerservo.markers import ColorOrder
+from markerservo.messages import Command, Odometry
+from markerservo.ros.bags import compressed_to_bgr, image_to_bgr
+from markerservo.ros1._rospy import require_rospy
+
+rospy = require_rospy()  # ROS 1's messages (not the venv's ROS 2 ones) from here on
+
+from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Twist  # noqa: E402
+from sensor_msgs.msg import CameraInfo, Image  # noqa: E402
+from std_msgs.msg import Header  # noqa: E402
+
+Mat = NDArray[np.float64]
+
+
+# --- stamps -----------------------------------------------------------------------------
+def stamp_to_seconds(stamp: Any) -> float:
+    """rospy.Time (secs, nsecs) -> float seconds."""
+    return float(stamp.secs) + 1e-9 * float(stamp.nsecs)
+
+
+def seconds_to_stamp(t: float) -> Any:
+    if not (math.isfinite(t) and t >= 0):
+        raise MarkerServoError(f"a ROS time stamp must be finite and >= 0 s, got {t}")
+    ns = round(t * 1e9)
+    return rospy.Time(ns // 1_000_000_000, ns % 1_000_000_000)
+
+
+def make_header(frame_id: str = "", stamp: float | Any = None) -> Header:
+    h = Header(frame_id=frame_id)
+    if isinstance(stamp, float | int):
+        h.stamp = seconds_to_stamp(float(stamp))
+    elif stamp is not None:
+        h.stamp = stamp
+    return h
+
+
+# --- images -----------------------------------------------------------------------------
+def image_to_numpy(msg: Any) -> tuple[NDArray[Any], ColorOrder]:
+    """sensor_msgs/Image (or CompressedImage) -> (BGR or gray array, colour order).
+
+    MarkerServoError on an unknown encoding, a short ``step`` or truncated ``data``."""
+    img = compressed_to_bgr(msg) if hasattr(msg, "format") else image_to_bgr(msg)
+    return img, ("gray" if img.ndim == 2 else "bgr")
+
+
+def numpy_to_image(img: NDArray[Any], header: Header | None = None) -> Image:
+    """HxWx3 uint8 BGR (bgr8) or HxW uint8 (mono8) -> sensor_msgs/Image, no row padding."""
+    a = np.ascontiguousarray(img)
+    if a.dtype != np.uint8 or not (a.ndim == 2 or (a.ndim == 3 and a.shape[2] == 3)):
+        raise MarkerServoError(f"expected a uint8 BGR or gray image, got {a.dtype} {a.shape}")
+    msg = Image()
+    if header is not None:
+        msg.header = header
+    msg.height, msg.width = int(a.shape[0]), int(a.shape[1])
+    msg.encoding = "mono8" if a.ndim == 2 else "bgr8"
+    msg.step = int(a.shape[1] * (1 if a.ndim == 2 else 3))
+    msg.data = a.tobytes()
+    return msg
+
+
+# --- calibration ------------------------------------------------------------------------
+def _finite_nonzero(M: Mat, label: str) -> None:
+    if not np.all(np.isfinite(M)) or not np.any(M):
+        raise MarkerServoError(
+            f"CameraInfo {label} is all zeros or not finite: the camera is not calibrated; "
+            "calibrate it or give the node a camera_file parameter"
+        )
+
+
+def camera_info_to_model(msg: Any, use_rectified: bool = False) -> CameraModel:
+    """sensor_msgs/CameraInfo (ROS 1: K, D, P) -> CameraModel; binning and ROI as
+    image_geometry applies them, as ``markerservo.ros.convert`` does for ROS 2."""
+    if use_rectified:
+        P = np.asarray(msg.P, dtype=np.float64).reshape(3, 4)
+        _finite_nonzero(P, "P")
+        K, dist, model = P[:, :3].copy(), np.zeros(5), "plumb_bob"
+    else:
+        K = np.asarray(msg.K, dtype=np.float64).reshape(3, 3)
+        _finite_nonzero(K, "K")
+        d = np.asarray(msg.D, dtype=np.float64).reshape(-1)
+        dm = str(msg.distortion_model).strip().lower()
+        if dm in ("plumb_bob", "") or (dm == "rational_polynomial" and d.size <= 5):
+            model, n = "plumb_bob", 5
+        elif dm == "rational_polynomial":
+            model, n = "plumb_bob", 8
+        elif dm in ("equidistant", "fisheye"):
+            model, n = "fisheye", 4
+        else:
+            raise MarkerServoError(
+                f"unsupported CameraInfo distortion_model {msg.distortion_model!r}; use "
+                "plumb_bob, rational_polynomial or equidistant"
+            )
+        if not np.all(np.isfinite(d)):
+            raise MarkerServoError(f"CameraInfo D is not finite: {d.tolist()}")
+        dist = np.zeros(n)
+        dist[: min(n, d.size)] = d[:n]
+    width, height = int(msg.width), int(msg.height)
+    roi = msg.roi
+    if int(roi.width) > 0 and int(roi.height) > 0 and (roi.width, roi.height) != (width, height):
+        K[0, 2] -= float(roi.x_offset)
+        K[1, 2] -= float(roi.y_offset)
+        width, height = int(roi.width), int(roi.height)
+    bx, by = max(1, int(msg.binning_x)), max(1, int(msg.binning_y))
+    if bx > 1 or by > 1:
+        K[0, :] /= bx
+        K[1, :] /= by
+        width, height = width // bx, height // by
+    return CameraModel(
+        K=K, dist=dist, width=width or None, height=height or None,
+        model=model,  # type: ignore[arg-type]
+        name=str(msg.header.frame_id),
+    )  # fmt: skip
+
+
+def model_to_camera_info(model: CameraModel, header: Header | None = None) -> CameraInfo:
+    """CameraModel -> sensor_msgs/CameraInfo (R = I, P = [K | 0], a monocular camera)."""
+    msg = CameraInfo()
+    if header is not None:
+        msg.header = header
+    msg.width, msg.height = int(model.width or 0), int(model.height or 0)
+    if model.model == "fisheye":
+        msg.distortion_model, d = "equidistant", model.dist
+    elif model.dist.size == 8:
+        msg.distortion_model, d = "rational_polynomial", model.dist
+    else:
+        msg.distortion_model, d = "plumb_bob", np.pad(model.dist, (0, 5 - model.dist.size))
+    msg.D = [float(x) for x in d]
+    msg.K = [float(x) for x in model.K.reshape(-1)]
+    msg.R = [float(x) for x in np.eye(3).reshape(-1)]
+    msg.P = [float(x) for x in np.hstack([model.K, np.zeros((3, 1))]).reshape(-1)]
+    return msg
+
+
+# --- poses, commands, odometry ----------------------------------------------------------
+def pose_to_msg(T: NDArray[Any]) -> Pose:
+    """4x4 transform -> geometry_msgs/Pose; a non-finite one is refused."""
+    T = np.asarray(T, dtype=np.float64)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise MarkerServoError(f"a pose must be a finite 4x4 transform, got {T.shape}")
+    x, y, z, w = Rotation.from_matrix(T[:3, :3]).as_quat()
+    p = Pose()
+    p.position.x, p.position.y, p.position.z = (float(v) for v in T[:3, 3])
+    p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = (
+        float(x), float(y), float(z), float(w),
+    )  # fmt: skip
+    return p
+
+
+def msg_to_pose(pose: Any) -> Mat:
+    q = np.array([pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w])
+    n = float(np.linalg.norm(q))
+    if not (math.isfinite(n) and n > 1e-9):
+        raise MarkerServoError(f"pose orientation is not a valid quaternion: {q.tolist()}")
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_quat(q / n).as_matrix()
+    T[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
+    if not np.all(np.isfinite(T)):
+        raise MarkerServoError(f"pose position is not finite: {T[:3, 3].tolist()}")
+    return T
+
+
+def pose_stamped(T: NDArray[Any], header: Header) -> PoseStamped:
+    return PoseStamped(header=header, pose=pose_to_msg(T))
+
+
+def pose_array(transforms: list[Mat], header: Header) -> PoseArray:
+    return PoseArray(header=header, poses=[pose_to_msg(T) for T in transforms])
+
+
+def planar_pose(x: float, y: float, theta: float) -> Mat:
+    """A floor pose (x, y, heading) as a 4x4 transform (z up)."""
+    c, s = math.cos(theta), math.sin(theta)
+    T = np.eye(4)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[:2, 3] = [x, y]
+    return T
+
+
+def command_to_twist(cmd: Command) -> Twist:
+    """Command (base_link) -> Twist; a non-finite command is refused, never published."""
+    if not cmd.is_finite():
+        raise MarkerServoError(f"refusing to publish a non-finite command {cmd}")
+    t = Twist()
+    t.linear.x, t.linear.y, t.angular.z = float(cmd.v), float(cmd.vy), float(cmd.w)
+    return t
+
+
+def twist_to_command(msg: Any) -> Command:
+    cmd = Command(float(msg.linear.x), float(msg.linear.y), float(msg.angular.z))
+    if not cmd.is_finite():
+        raise MarkerServoError(f"received a non-finite Twist ({cmd.v}, {cmd.vy}, {cmd.w})")
+    return cmd
+
+
+def odometry_from_msg(msg: Any) -> Odometry:
+    """nav_msgs/Odometry -> planar Odometry (yaw from the quaternion)."""
+    T = msg_to_pose(msg.pose.pose)
+    tw = msg.twist.twist
+    odom = Odometry(
+        x=float(T[0, 3]), y=float(T[1, 3]), theta=math.atan2(float(T[1, 0]), float(T[0, 0])),
+        v=float(tw.linear.x), vy=float(tw.linear.y), w=float(tw.angular.z),
+        stamp=stamp_to_seconds(msg.header.stamp),
+    )  # fmt: skip
+    if not all(math.isfinite(v) for v in (odom.v, odom.vy, odom.w)):
+        raise MarkerServoError("odometry twist is not finite")
+    return odom
+
+
+def odometry_msg(odom: Odometry, header: Header, child_frame_id: str) -> Any:
+    """Planar Odometry -> nav_msgs/Odometry (pose in odom, twist in base_link)."""
+    from nav_msgs.msg import Odometry as OdometryMsg
+
+    msg = OdometryMsg(header=header, child_frame_id=child_frame_id)
+    msg.pose.pose = pose_to_msg(planar_pose(odom.x, odom.y, odom.theta))
+    msg.twist.twist.linear.x, msg.twist.twist.linear.y = float(odom.v), float(odom.vy)
+    msg.twist.twist.angular.z = float(odom.w)
+    return msg

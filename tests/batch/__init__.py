@@ -1,0 +1,1 @@
+"""Tests of markerservo.batch (sweeps of simulated runs)."""
