@@ -29,12 +29,16 @@ from markerservo.sim.render import (
     Decal,
     Effects,
     MarkerDecal,
+    Mesh,
+    Placed,
     Polygon,
     SceneGeometry,
     Solid,
     TextureDecal,
     apply_effects,
     box_solid,
+    has_distortion,
+    mesh_of,
     prism_solid,
     render_clean,
 )
@@ -144,6 +148,11 @@ class SimCamera:
     effects: Effects
     rng: np.random.Generator = field(repr=False, default_factory=np.random.default_rng)
     next_index: int = 1
+    color: bool = True  # False: gray frames (HxW), when nothing downstream shows colour
+
+    @property
+    def distorted(self) -> bool:
+        return has_distortion(self.model)
 
     @property
     def period(self) -> float:
@@ -214,7 +223,8 @@ class _Object:
 
 
 def _T_world_base(x: float, y: float, th: float) -> Mat:
-    return se3(rot_z(th), [x, y, 0.0])
+    c, s = math.cos(th), math.sin(th)  # se3(rot_z(th), [x, y, 0]), built in one go
+    return np.array([[c, -s, 0.0, x], [s, c, 0.0, y], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
 
 
 def _inv(T: Mat) -> Mat:
@@ -377,6 +387,8 @@ class _VisibilityJob:
             pc = obj @ T_cm[:3, :3].T + T_cm[:3, 3]
             if (pc[:, 2] <= 0.01).any():
                 continue
+            if not cam.distorted and not _pinhole_inside(cam.model.K, pc[:4], w, h):
+                continue  # out of view: no need for the lens model
             px = cam.model.project(pc[:4])
             inside = (
                 (px >= -0.5).all() and (px[:, 0] <= w - 0.5).all() and (px[:, 1] <= h - 0.5).all()
@@ -391,6 +403,15 @@ class _VisibilityJob:
         out.sort(key=lambda v: v.id)
         self.result = out
         return out
+
+
+def _pinhole_inside(K: Mat, pc: Mat, w: int, h: int, margin: float = 1.0) -> bool:
+    """Are all points (in front) inside the image of a lens without distortion, give or
+    take ``margin`` pixels (the exact test with the camera model follows)?"""
+    p = pc @ K.T
+    u, v = p[:, 0] / p[:, 2], p[:, 1] / p[:, 2]
+    return bool(u.min() >= -0.5 - margin and v.min() >= -0.5 - margin
+                and u.max() <= w - 0.5 + margin and v.max() <= h - 0.5 + margin)  # fmt: skip
 
 
 class _LazyVisible(Mapping[str, list[VisibleMarker]]):
@@ -410,16 +431,43 @@ class _LazyVisible(Mapping[str, list[VisibleMarker]]):
         return len(self._jobs)
 
 
+@dataclass(eq=False)
+class _Drawn:
+    """What the cameras draw at one instant: all robots (each camera leaves out its own)."""
+
+    background: list[Polygon | Solid | Decal | Mesh]
+    static_layers: int
+    items: list[Solid | Decal | Placed]
+    bodies: dict[str, Placed]
+
+
+@dataclass(eq=False)
+class _Snapshot:
+    """The world at one instant, shared by every camera capturing then and the truth:
+    poses and marker poses; the drawing, occluders and bounds are built when first asked
+    (while nothing moved: snapshots are keyed by the world's state version)."""
+
+    t: float
+    poses: dict[str, tuple[float, float, float]]
+    marker_T: dict[int, Mat]  # every marker, hidden or not
+    markers: list[tuple[int, float, str | None, Mat]]  # (id, size, mount, T) not hidden
+    drawn: _Drawn | None = None
+    occluders: list[_Obb] | None = None
+    bounds: tuple[float, float, float, float, float, float] | None = None
+
+
 # --- the world ------------------------------------------------------------------------------
 class World:
     """A running simulation of one ``Scene``. Deterministic given the scene and seed."""
 
     def __init__(
-        self, scene: Scene, seed: int = 0, realtime: bool = False, sensing: Sensing | None = None
-    ) -> None:
+        self, scene: Scene, seed: int = 0, realtime: bool = False, sensing: Sensing | None = None,
+        color: bool = True,
+    ) -> None:  # fmt: skip
         """``sensing``: a profile applied to the scene (``sim.sensing.apply_profile``): the
         world is its true scene and ``belief`` what a behaviour is given; without it the
-        scene is the truth and is believed exactly."""
+        scene is the truth and is believed exactly. ``color`` False: every camera delivers
+        gray frames (``set_color`` per camera)."""
         if sensing is not None:
             scene = sensing.scene
         self.sensing = sensing or Sensing(scene, Belief.of(scene), "ideal", {})
@@ -448,6 +496,7 @@ class World:
         self.cameras: dict[str, SimCamera] = {}
         for cs, kid in zip(scene.cameras, kids[1:], strict=True):
             self.cameras[cs.name] = self._make_camera(cs, np.random.default_rng(kid))
+            self.cameras[cs.name].color = color
         primary = scene.primary_camera
         if primary is None:
             onboard = [c.name for c in scene.cameras if c.robot == self.controlled]
@@ -465,6 +514,13 @@ class World:
         }
         self._marker_override: dict[int, Mat] = {}
         self._solid_cache: dict[str, tuple[Any, Solid]] = {}
+        self._bodies: dict[str, tuple[int, Solid]] = {}  # robot bodies in base_link
+        # Snapshots by time, valid while nothing moved: the state version counts physics
+        # ticks and runtime edits; edits also count alone (they change what is drawn).
+        self._version = 0
+        self._edits = 0
+        self._tick_bodies: dict[str | int, Footprint] | None = None
+        self._snaps: dict[tuple[float, int], _Snapshot] = {}
         self._hidden: set[int] = set()
         self._steps = 0
         self._tick = 0
@@ -485,13 +541,14 @@ class World:
         overrides: Mapping[str, Any] | None = None,
         profile: Profile | None = None,
         cameras: set[str] | None = None,
+        color: bool = True,
     ) -> World:
         """A built-in scene by name (``list_scenes()``) or a YAML file, under a sensing
         ``profile`` (None: as written; see ``sim.sensing``; ``cameras``: the ones to
-        calibrate, default all)."""
+        calibrate, default all; ``color`` False: gray frames)."""
         scene = load_scene(name_or_path, overrides)
         sensing = None if profile is None else apply_profile(scene, profile, seed, cameras)
-        return cls(scene, seed=seed, realtime=realtime, sensing=sensing)
+        return cls(scene, seed=seed, realtime=realtime, sensing=sensing, color=color)
 
     @property
     def belief(self) -> Belief:
@@ -536,6 +593,8 @@ class World:
             self._static_obbs.append(_box_obb(b))
             if b.collidable:
                 self._static_fp.append(_box_footprint(b, b.center[0], b.center[1], b.yaw))
+        # floor and room walls drawn in one pass (the same faces in the same order)
+        self._static_bg = mesh_of([*self._floor_layers, *self._boundary])
 
     # --- accessors ----------------------------------------------------------------------
     def robot(self, name: str) -> SimRobot:
@@ -552,6 +611,7 @@ class World:
         """Place a marker (it stops following its motion or mount)."""
         self._marker_spec(marker_id)
         self._marker_override[marker_id] = np.asarray(T_world_marker, dtype=np.float64).copy()
+        self._edited()
 
     def set_marker_visible(self, marker_id: int, visible: bool) -> None:
         """Take a marker away (False) and bring it back (True)."""
@@ -560,12 +620,25 @@ class World:
             self._hidden.discard(marker_id)
         else:
             self._hidden.add(marker_id)
+        self._edited()
 
     def set_robot_pose(self, name: str, x: float, y: float, theta: float) -> None:
         """Teleport a robot (its odometry does not notice, as on a real robot)."""
         r = self.robot(name)
         r.x, r.y, r.theta = float(x), float(y), float(theta)
         r.v = r.vy = r.w = 0.0
+        self._version += 1
+
+    def set_color(self, camera: str, color: bool) -> None:
+        """BGR frames from ``camera`` (True), or gray ones (HxW: detection needs no more;
+        a third of the drawing and noise; ``cvtColor`` of the BGR frame to within a level)."""
+        if camera not in self.cameras:
+            raise MarkerServoError(f"no camera named {camera!r}; cameras: {sorted(self.cameras)}")
+        self.cameras[camera].color = bool(color)
+
+    def _edited(self) -> None:
+        self._edits += 1
+        self._version += 1
 
     def _marker_spec(self, marker_id: int) -> MarkerSpec:
         if marker_id not in self._markers:
@@ -624,34 +697,65 @@ class World:
     def geometry(self, t: float | None = None, exclude_robot: str | None = None) -> SceneGeometry:
         """Everything visible at time ``t`` (default now); ``exclude_robot``: the body of
         the robot a camera sits on is left out (a camera does not see itself)."""
-        t = self.time if t is None else t
+        return self._scene_geometry(self._snapshot(self.time if t is None else t),
+                                    exclude_robot, True)  # fmt: skip
+
+    def _scene_geometry(
+        self, snap: _Snapshot, exclude_robot: str | None, with_bounds: bool
+    ) -> SceneGeometry:
+        drawn = self._drawn(snap)
+        own = drawn.bodies.get(exclude_robot) if exclude_robot is not None else None
+        items = drawn.items if own is None else [it for it in drawn.items if it is not own]
+        # the drawing of floor and walls is kept for a fixed camera only (onboard, every
+        # frame has a new pose)
+        static = drawn.static_layers if exclude_robot is None else 0
+        bounds = None
+        if with_bounds:  # only a lens with distortion uses them (its view's ray angle)
+            if snap.bounds is None:
+                snap.bounds = self._bounds(snap)
+            bounds = snap.bounds
+        return SceneGeometry(self.scene.background_color, drawn.background, items, bounds,
+                             static)  # fmt: skip
+
+    def _snapshot(self, t: float) -> _Snapshot:
+        """The world at ``t``, built once for all the cameras (and the truth) that look at
+        it then; what is drawn and the occluders are built when first asked."""
+        key = (t, self._version)
+        snap = self._snaps.get(key)
+        if snap is not None:
+            return snap
+        if len(self._snaps) >= 16:
+            self._snaps.clear()
         poses = self._robot_poses(t)
-        bg: list[Polygon | Solid | Decal] = [*self._floor_layers, *self._boundary]
-        items: list[Solid | Decal] = list(self._static_solids)
+        marker_T = {i: self._marker_T(m, t, poses) for i, m in self._markers.items()}
+        visible = [(m.id, m.size, m.mount, marker_T[m.id]) for m in self._markers.values()
+                   if m.id not in self._hidden]  # fmt: skip
+        snap = _Snapshot(t, poses, marker_T, visible)
+        self._snaps[key] = snap
+        return snap
+
+    def _drawn(self, snap: _Snapshot) -> _Drawn:
+        """What the cameras draw at the snapshot's instant (every robot; each camera
+        leaves out its own)."""
+        if snap.drawn is not None:
+            return snap.drawn
+        poses, marker_T = snap.poses, snap.marker_T
+        bg = list(self._static_bg)
+        items: list[Solid | Decal | Placed] = list(self._static_solids)
+        bodies: dict[str, Placed] = {}
         for r in self._robots.values():
-            if r.name == exclude_robot:
-                continue
-            x, y, th = poses[r.name]
-            m = r.model
-            T = _T_world_base(x, y, th)
-            decals = self._decals_on(r.name, T)
-            c = (x + m.body_offset * math.cos(th), y + m.body_offset * math.sin(th))
-            if m.body_shape == "prism":
-                items.append(
-                    prism_solid(r.name, c, max(m.body_size[:2]) / 2, m.body_size[2], m.body_color,
-                                8, 0.0, th, decals)
-                )  # fmt: skip
-            else:
-                items.append(box_solid(r.name, c, m.body_size, th, 0.0, m.body_color, decals))
+            placed = Placed(self._body(r), _T_world_base(*poses[r.name]), tint=r.model.body_color)
+            bodies[r.name] = placed
+            items.append(placed)
         for name, ob in self._objects.items():
             T = self._object_T(name, poses)
-            key = (T.tobytes(), frozenset(self._hidden), frozenset(self._marker_override))
+            key_o = (T.tobytes(), self._edits)
             cached = self._solid_cache.get(name)
-            if cached is None or cached[0] != key:  # objects mostly stand still: reuse
+            if cached is None or cached[0] != key_o:  # objects mostly stand still: reuse
                 yaw = math.atan2(T[1, 0], T[0, 0])
                 solid = box_solid(name, (float(T[0, 3]), float(T[1, 3])), ob.spec.size, yaw,
                                   float(T[2, 3]), ob.spec.color, self._decals_on(name, T))  # fmt: skip
-                cached = (key, solid)
+                cached = (key_o, solid)
                 self._solid_cache[name] = cached
             items.append(cached[1])
         for mk in self._markers.values():
@@ -659,17 +763,38 @@ class World:
                 continue
             if mk.mount is not None and mk.id not in self._marker_override:
                 continue
-            T = self._marker_T(mk, t, poses)
+            T = marker_T[mk.id]
             d = self._decal(mk, T)
             if T[2, 2] > 0.99 and T[2, 3] < 0.01:
                 bg.append(d)  # lying on the floor: under everything standing on it
             else:
                 items.append(d)
-        return SceneGeometry(self.scene.background_color, bg, items, self._bounds(poses, t))
+        snap.drawn = _Drawn(bg, len(self._static_bg), items, bodies)
+        return snap.drawn
 
-    def _bounds(
-        self, poses: Mapping[str, tuple[float, float, float]], t: float
-    ) -> tuple[float, float, float, float, float, float]:
+    def _occluders_at(self, snap: _Snapshot) -> list[_Obb]:
+        if snap.occluders is None:
+            snap.occluders = self._occluders(snap.t, snap.poses)
+        return snap.occluders
+
+    def _body(self, r: SimRobot) -> Solid:
+        """A robot's body in its base_link with the markers mounted on it (rebuilt only
+        when markers are edited)."""
+        hit = self._bodies.get(r.name)
+        if hit is not None and hit[0] == self._edits:
+            return hit[1]
+        m = r.model
+        decals = self._decals_on(r.name, np.eye(4))
+        c = (m.body_offset, 0.0)
+        if m.body_shape == "prism":
+            solid = prism_solid(r.name, c, max(m.body_size[:2]) / 2, m.body_size[2], m.body_color,
+                                8, 0.0, 0.0, decals)  # fmt: skip
+        else:
+            solid = box_solid(r.name, c, m.body_size, 0.0, 0.0, m.body_color, decals)
+        self._bodies[r.name] = (self._edits, solid)
+        return solid
+
+    def _bounds(self, snap: _Snapshot) -> tuple[float, float, float, float, float, float]:
         """A box holding the whole world: the floor, walls, bodies and markers."""
         x0, y0, x1, y1 = self.scene.floor.extent
         z1 = 0.6
@@ -677,9 +802,9 @@ class World:
             z1 = max(z1, w.height)
         for b in [*self.scene.obstacles, *self.scene.objects]:
             z1 = max(z1, b.z0 + b.size[2] + 0.3)
-        pts = [p[:2] for p in poses.values()]
+        pts = [p[:2] for p in snap.poses.values()]
         for m in self._markers.values():
-            T = self._marker_T(m, t, poses)
+            T = snap.marker_T[m.id]
             pts.append((float(T[0, 3]), float(T[1, 3])))
             z1 = max(z1, float(T[2, 3]) + m.size)
         for px, py in pts:  # anything off the floor (0.4 m margin for bodies)
@@ -707,7 +832,7 @@ class World:
         if cam.T_world_cam is not None:
             return cam.T_world_cam
         assert cam.robot is not None and cam.T_base_cam is not None
-        x, y, th = self._robot_poses(self.time if t is None else t)[cam.robot]
+        x, y, th = self._snapshot(self.time if t is None else t).poses[cam.robot]
         return _T_world_base(x, y, th) @ cam.T_base_cam
 
     def visible_markers(self, name: str, t: float | None = None) -> list[VisibleMarker]:
@@ -717,15 +842,9 @@ class World:
 
     def _visibility_job(self, name: str, t: float) -> _VisibilityJob:
         """Everything visibility needs at ``t``, kept so that it is solved only if asked."""
-        poses = self._robot_poses(t)
-        markers = [
-            (m.id, m.size, m.mount, self._marker_T(m, t, poses))
-            for m in self._markers.values()
-            if m.id not in self._hidden
-        ]
-        return _VisibilityJob(
-            self.cameras[name], self.camera_pose(name, t), markers, self._occluders(t, poses)
-        )
+        snap = self._snapshot(t)
+        return _VisibilityJob(self.cameras[name], self.camera_pose(name, t), snap.markers,
+                              self._occluders_at(snap))  # fmt: skip
 
     # --- rendering -------------------------------------------------------------------------
     def render_camera(self, name: str, t: float | None = None, effects: bool = True) -> Image:
@@ -736,17 +855,21 @@ class World:
         fx = cam.effects
         n = fx.blur_samples if (effects and fx.exposure > 0) else 1
         if n == 1:
-            img = render_clean(cam.model, self.camera_pose(name, t), self.geometry(t, cam.robot))
+            img = self._render_at(cam, t)
         else:
-            acc = np.zeros((cam.model.size[1], cam.model.size[0], 3), np.float32)
+            w, h = cam.model.size
+            acc = np.zeros((h, w, 3) if cam.color else (h, w), np.float32)
             for j in range(n):
-                ts = t - fx.exposure * (1.0 - j / (n - 1))
-                frame = render_clean(
-                    cam.model, self.camera_pose(name, ts), self.geometry(ts, cam.robot)
-                )
-                cv2.accumulate(frame, acc)
-            img = np.asarray(np.clip(acc / n + 0.5, 0, 255), dtype=np.uint8)
+                cv2.accumulate(self._render_at(cam, t - fx.exposure * (1.0 - j / (n - 1))), acc)
+            # the mean, rounded half up, in place (0.5 <= acc / n + 0.5 <= 255.5: no clip)
+            np.divide(acc, n, out=acc)
+            acc += 0.5
+            img = acc.astype(np.uint8)
         return apply_effects(img, fx.at(t), cam.rng) if effects else img
+
+    def _render_at(self, cam: SimCamera, t: float) -> Image:
+        geo = self._scene_geometry(self._snapshot(t), cam.robot, cam.distorted)
+        return render_clean(cam.model, self.camera_pose(cam.name, t), geo, gray=not cam.color)
 
     def top_view(self, size: int = 800) -> Image:
         """A near-orthographic view from above with robot names and headings (for authors)."""
@@ -795,6 +918,7 @@ class World:
         ``None`` keeps the last command (as a latched cmd_vel); a watchdog belongs to the
         limits layer. Odometry starts at (0, 0, 0) where the robot starts (REP-105 odom).
         """
+        self._version += 1  # a gripper may let go below, and time moves on
         ctrl = self._robots.get(self.controlled)
         if ctrl is not None and command is not None:
             ctrl.target = ctrl.model.saturate(command)
@@ -878,6 +1002,7 @@ class World:
         T = _T_world_base(r.x, r.y, r.theta) @ r.T_base_held
         ob.x, ob.y, ob.yaw = float(T[0, 3]), float(T[1, 3]), math.atan2(T[1, 0], T[0, 0])
         r.holding, r.T_base_held = None, None
+        self._tick_bodies = None
         z = 0.0
         supports = [(b, b.center[0], b.center[1], b.yaw) for b in self.scene.obstacles]
         supports += [(o.spec, o.x, o.y, o.yaw) for n, o in self._objects.items() if o is not ob]
@@ -906,11 +1031,14 @@ class World:
                 if best is None or d < best[0]:
                     best = (d, name)
         if best is not None:
+            self._tick_bodies = None  # a held object is no obstacle
             ob = self._objects[best[1]]
             r.holding = best[1]
             r.T_base_held = T_bw @ ob.T_world
 
     def _physics_tick(self, h: float, contacts: list[str]) -> None:
+        self._version += 1
+        self._tick_bodies = None
         for r in self._robots.values():
             if r.spec.path is not None:
                 r.target = self._follow_path(r)
@@ -950,6 +1078,8 @@ class World:
         else:
             r.x, r.y, r.theta = nx, ny, nth
             r.contacts = frozenset()
+            if self._tick_bodies is not None:
+                self._tick_bodies[r.name] = r.footprint()
         # Odometry integrates the wheel speeds (not the slip), with drift noise and the
         # systematic error of wheel radii and track width the firmware assumes (UMBmark).
         ov, ovy, ow = (0.0, 0.0, 0.0) if hit else (r.v, r.vy, r.w)
@@ -964,14 +1094,24 @@ class World:
     def _hits(self, r: SimRobot, x: float, y: float, th: float) -> list[str]:
         """Bodies the move to (x, y, th) would newly touch (a robot placed inside one may
         still drive out of it)."""
-        new, now = r.footprint(x, y, th), r.footprint()
-        held = {o.holding for o in self._robots.values()}
-        bodies = list(self._static_fp)
-        for name, ob in self._objects.items():
-            if name not in held and ob.spec.collidable:
-                bodies.append(_box_footprint(ob.spec, ob.x, ob.y, ob.yaw))
-        bodies += [o.footprint() for o in self._robots.values() if o is not r]
-        return [b.name for b in bodies if _overlap(new, b) and not _overlap(now, b)]
+        bodies = self._bodies_now()
+        new, now = r.footprint(x, y, th), bodies[r.name]
+        return [b.name for n, b in bodies.items() if n != r.name and _overlap(new, b)
+                and not _overlap(now, b)]  # fmt: skip
+
+    def _bodies_now(self) -> dict[str | int, Footprint]:
+        """Footprints of walls, obstacles, free objects, then robots (by name), kept for a
+        physics tick: each robot's is replaced as it moves (built once, not per robot)."""
+        if self._tick_bodies is None:
+            bodies: dict[str | int, Footprint] = dict(enumerate(self._static_fp))
+            held = {o.holding for o in self._robots.values()}
+            for name, ob in self._objects.items():
+                if name not in held and ob.spec.collidable:
+                    bodies[len(bodies)] = _box_footprint(ob.spec, ob.x, ob.y, ob.yaw)
+            for o in self._robots.values():
+                bodies[o.name] = o.footprint()
+            self._tick_bodies = bodies
+        return self._tick_bodies
 
     def _follow_path(self, r: SimRobot) -> tuple[float, float, float]:
         """Scripted robots: turn towards the next waypoint, drive when roughly facing it."""
@@ -1005,7 +1145,8 @@ class World:
     # --- truth ------------------------------------------------------------------------------
     def truth(self) -> Truth:
         """Ground truth now (evaluation only)."""
-        poses = self._robot_poses(self.time)
+        snap = self._snapshot(self.time)
+        poses = snap.poses
         robots = {}
         for n, r in self._robots.items():
             x, y, th = poses[n]
@@ -1020,9 +1161,7 @@ class World:
         return Truth(
             time=self.time,
             robots=robots,
-            marker_poses={
-                i: T for i, T in self.marker_poses(self.time).items() if i not in self._hidden
-            },
+            marker_poses={i: T for i, T in snap.marker_T.items() if i not in self._hidden},
             visible=_LazyVisible({k: self._visible.get(k) for k in self.cameras}),
             visible_stamps=dict(self._visible_stamp),
             held={n: r.holding for n, r in self._robots.items() if r.model.gripper},
