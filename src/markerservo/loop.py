@@ -29,7 +29,13 @@ from markerservo.markers import ColorOrder, Detector
 from markerservo.messages import Command, Observation, Odometry
 from markerservo.perception import Percept, Perception
 from markerservo.pose import MarkerSizes
+from markerservo.roi_tracking import RoiConfig
 from markerservo.tracking import MarkerTracker
+
+# On by default: the same detections as whole frames (corners to ~1e-3 px), no marker
+# missed or late in the closed-loop runs of benchmarks/bench_roi.py, at a fraction of the
+# cost while markers are in view.
+DEFAULT_ROI = RoiConfig()
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,13 +98,16 @@ class ServoLoop:
         T_world_cam: NDArray[Any] | None = None,
         tracker: MarkerTracker | None = None,
         max_reprojection_error_px: float = 3.0,
+        roi: RoiConfig | None = DEFAULT_ROI,
     ) -> ServoLoop:
         """The loop the behaviour's contract asks for: an onboard camera at ``T_base_cam``
-        (with the optional ``tracker``), or a fixed one at ``T_world_cam`` (None: unknown)."""
+        (with the optional ``tracker``), or a fixed one at ``T_world_cam`` (None: unknown).
+        ``roi``: detection on regions of interest (``markerservo.roi_tracking``; None: every
+        frame read whole)."""
         fixed = behavior.contract.camera == "fixed"
         # marker poses in base_link mean nothing for a fixed camera: detections are drawn
         T = np.eye(4) if fixed or T_base_cam is None else np.asarray(T_base_cam, np.float64)
-        perception = Perception(camera, detector, sizes, T, max_reprojection_error_px)
+        perception = Perception(camera, detector, sizes, T, max_reprojection_error_px, roi=roi)
         loop = cls(behavior, perception, limiter, None if fixed else tracker)
         loop._T_world_cam = None if T_world_cam is None else np.asarray(T_world_cam, np.float64)
         if fixed:

@@ -25,6 +25,7 @@ from markerservo.errors import DetectionError
 from markerservo.roi import SmallMarkerPass, second_look
 
 FloatArray = NDArray[np.float64]
+Region = tuple[int, int, int, int]  # a pixel box (x0, y0, x1, y1), ends exclusive
 ColorOrder = Literal["bgr", "rgb", "gray", "bgra", "rgba"]
 
 DEFAULT_DICTIONARY = "DICT_5X5_250"  # seed 000
@@ -330,10 +331,21 @@ class Detector:
         self._allowed = None if self.ids is None else frozenset(int(i) for i in self.ids)
         params = self.parameters if self.parameters is not None else default_parameters()
         self._cv_names = tuple(n for n in self.names if self._backends[n] == "opencv")
+        # OpenCV's sub-pixel step is run here, on the whole image, not inside detectMarkers:
+        # on a 3x3 window (a small marker) cornerSubPix wanders by up to 3 px with the
+        # last bits of the start point, so a crop (other coordinates) would give other
+        # corners. Same call, same window, same image coordinates: the same corners.
+        self._subpix = params.cornerRefinementMethod == cv2.aruco.CORNER_REFINE_SUBPIX
+        self._refine_params = params
+        if self._subpix:
+            params = _copy_parameters(params)
+            params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_NONE
         self._cv = _OpenCVReader(self._cv_names, params) if self._cv_names else None
+        self._params = params
+        self._cv_regions: dict[tuple[int, int], _OpenCVReader] = {}  # by (image, crop) size
         # A crop holds one candidate at ~45 % of its width: contours much smaller than that
         # are not worth decoding (OpenCV's rate is perimeter / the image's longer side).
-        crop_params = _copy_parameters(params)
+        crop_params = _copy_parameters(self._refine_params)  # upsampled: OpenCV's own sub-pixel
         crop_params.minMarkerPerimeterRate = max(params.minMarkerPerimeterRate, 0.8)
         self._cv_crop = _OpenCVReader(self._cv_names, crop_params) if self._cv_names else None
         self._at3 = {
@@ -348,6 +360,14 @@ class Detector:
         }
 
     @property
+    def region_guard_px(self) -> int:
+        """How far inside a box of ``detect_regions`` a marker's outline must lie to be found
+        exactly as in the whole image: half the largest adaptive-threshold window (and of
+        the sub-pixel corner window) plus a pixel."""
+        p = self._params
+        return max(int(p.adaptiveThreshWinSizeMax) // 2, int(p.cornerRefinementWinSize)) + 1
+
+    @property
     def backends(self) -> dict[str, ResolvedBackend]:
         """The back end each dictionary runs on, in dictionary order."""
         return dict(self._backends)
@@ -359,10 +379,50 @@ class Detector:
         ``camera`` (its lens) lets the edge fit undistort the edges of a fisheye or strongly
         distorting lens, where they are curved in the image."""
         gray = to_gray(image, color)
+        first, more = self._find(gray)
+        return self._finish(gray, self._subpixel(gray, first) + more, camera)
+
+    def detect_regions(
+        self,
+        image: NDArray[Any],
+        regions: Sequence[Region],
+        color: ColorOrder = "bgr",
+        camera: CameraModel | None = None,
+    ) -> list[Detection]:
+        """``detect`` on the pixel boxes ``regions`` ((x0, y0, x1, y1), ends exclusive,
+        inside the image, not overlapping) only, corners in full-image pixels.
+
+        A marker whose outline lies at least ``region_guard_px`` inside its box (or on the
+        image's own border) gets exactly the corners ``detect`` gives it: OpenCV reads each
+        box with the whole image's perimeter limits, the adaptive threshold differs only
+        within half its window of a box's edge, and the edge fit runs on the full image.
+        Only the boxes are converted to gray (a colour frame's remaining pixels are never
+        read)."""
+        gray = _gray_of_regions(image, color, regions)
+        full_dim = max(gray.shape[:2])
+        first: list[tuple[str, int, FloatArray]] = []
+        more: list[tuple[str, int, FloatArray]] = []
+        for x0, y0, x1, y1 in regions:
+            crop = gray[y0:y1, x0:x1]
+            if crop.shape[0] < 8 or crop.shape[1] < 8:
+                continue
+            shift = np.array([x0, y0], dtype=np.float64)
+            a, b = self._find(crop, full_dim)
+            first += [(n, i, q + shift) for n, i, q in a]
+            more += [(n, i, q + shift) for n, i, q in b]
+        return self._finish(gray, self._subpixel(gray, first) + more, camera)
+
+    def _find(
+        self, gray: NDArray[np.uint8], full_dim: int | None = None
+    ) -> tuple[list[tuple[str, int, FloatArray]], list[tuple[str, int, FloatArray]]]:
+        """(dictionary, id, corners) of every back end on ``gray``: OpenCV's first pass
+        (before its sub-pixel step, ``_subpixel``) and the rest; ``full_dim``: the longer
+        side of the image ``gray`` is a crop of (None: ``gray`` is the image)."""
+        first: list[tuple[str, int, FloatArray]] = []
         found: list[tuple[str, int, FloatArray]] = []
         if self._cv is not None and self._cv_crop is not None:
-            first, rejected = self._cv.read(gray)
-            found += first
+            reader = self._cv if full_dim is None else self._cv_reader_for(gray, full_dim)
+            first, rejected = reader.read(gray)
             if self.small_markers is not None and rejected:
                 modules = max(self._modules[n] for n in self._cv_names)
                 crop_reader = self._cv_crop
@@ -372,6 +432,53 @@ class Detector:
                 )  # fmt: skip
         for name, at3 in self._at3.items():
             found += [(name, i, q) for i, q in at3.detect(gray)]
+        return first, found
+
+    def _subpixel(
+        self, gray: NDArray[np.uint8], found: list[tuple[str, int, FloatArray]]
+    ) -> list[tuple[str, int, FloatArray]]:
+        """OpenCV's CORNER_REFINE_SUBPIX as detectMarkers runs it (its window: the
+        relative window x the mean module size, capped), on the whole image."""
+        if not self._subpix or not found:
+            return found
+        p = self._refine_params
+        rel = float(getattr(p, "relativeCornerRefinmentWinSize", 0.0))
+        crit = (cv2.TERM_CRITERIA_MAX_ITER | cv2.TERM_CRITERIA_EPS,
+                int(p.cornerRefinementMaxIterations), float(p.cornerRefinementMinAccuracy))  # fmt: skip
+        out = []
+        for name, marker_id, q in found:
+            pts = np.ascontiguousarray(q, dtype=np.float32).reshape(4, 1, 2)
+            win = int(p.cornerRefinementWinSize)
+            if rel > 0:  # OpenCV >= 4.9: float32 mean side / modules, rounded half-even
+                side = np.float32(0)
+                for k in range(4):
+                    side += np.float32(np.sqrt(np.sum((pts[k, 0] - pts[(k + 1) % 4, 0]) ** 2)))
+                module = side / np.float32(4 * (marker_bits(name) + 2 * int(p.markerBorderBits)))
+                win = min(win, max(1, int(np.rint(np.float32(rel) * module))))
+            cv2.cornerSubPix(gray, pts, (win, win), (-1, -1), crit)
+            out.append((name, marker_id, pts.reshape(4, 2).astype(np.float64)))
+        return out
+
+    def _cv_reader_for(self, crop: NDArray[np.uint8], full_dim: int) -> _OpenCVReader:
+        """A reader for a crop of an image whose longer side is ``full_dim``: OpenCV's
+        perimeter limits are rates of the image's longer side, so they are rescaled to
+        keep the whole image's limits in pixels (a crop must not accept smaller quads)."""
+        key = (full_dim, max(crop.shape[:2]))
+        reader = self._cv_regions.get(key)
+        if reader is None:
+            if len(self._cv_regions) > 256:  # crop sizes vary: bound the cache
+                self._cv_regions.clear()
+            p = _copy_parameters(self._params)
+            scale = full_dim / key[1]
+            p.minMarkerPerimeterRate = self._params.minMarkerPerimeterRate * scale
+            p.maxMarkerPerimeterRate = self._params.maxMarkerPerimeterRate * scale
+            reader = self._cv_regions[key] = _OpenCVReader(self._cv_names, p)
+        return reader
+
+    def _finish(
+        self, gray: NDArray[np.uint8], found: list[tuple[str, int, FloatArray]],
+        camera: CameraModel | None,
+    ) -> list[Detection]:  # fmt: skip
         out: list[Detection] = []
         for name, marker_id, corners in found:
             self._append(out, marker_id, name, corners)
@@ -389,6 +496,21 @@ class Detector:
         if self._allowed is not None and marker_id not in self._allowed:
             return
         out.append(Detection(marker_id, name, np.asarray(corners, dtype=np.float64).reshape(4, 2)))
+
+
+def _gray_of_regions(
+    image: NDArray[Any], color: ColorOrder, regions: Sequence[Region]
+) -> NDArray[np.uint8]:
+    """8-bit gray of the image's size, correct inside ``regions``: a gray frame as it is, a
+    colour one converted box by box (its other pixels are left unset, never read)."""
+    if not (isinstance(image, np.ndarray) and image.dtype == np.uint8 and image.ndim == 3
+            and image.shape[2] in (3, 4) and image.size):  # fmt: skip
+        return to_gray(image, color)
+    gray = np.empty(image.shape[:2], dtype=np.uint8)
+    for x0, y0, x1, y1 in regions:
+        if x1 > x0 and y1 > y0:
+            gray[y0:y1, x0:x1] = to_gray(image[y0:y1, x0:x1], color)
+    return gray
 
 
 def _copy_parameters(p: cv2.aruco.DetectorParameters) -> cv2.aruco.DetectorParameters:

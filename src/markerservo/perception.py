@@ -19,6 +19,7 @@ from markerservo.errors import MarkerServoError
 from markerservo.markers import DEFAULT_DICTIONARY, ColorOrder, Detection, Detector
 from markerservo.messages import MarkerObservation, Observation, Odometry
 from markerservo.pose import DEFAULT_T_BASE_CAM, MarkerPose, MarkerSizes, estimate_pose
+from markerservo.roi_tracking import RoiConfig, RoiState, detect_roi
 
 
 def to_observation(
@@ -51,7 +52,11 @@ class Percept:
 
 @dataclass
 class Perception:
-    """Detector + camera + marker sizes + camera mounting, as one callable."""
+    """Detector + camera + marker sizes + camera mounting, as one callable.
+
+    ``roi``: detect only around the last frame's markers, with full-frame passes
+    (``markerservo.roi_tracking``; None: every frame whole). Its state lives in
+    ``roi_state``: one Perception per image stream."""
 
     camera: CameraModel
     detector: Detector = field(default_factory=lambda: Detector(DEFAULT_DICTIONARY))
@@ -59,6 +64,8 @@ class Perception:
     T_base_cam: NDArray[np.float64] = field(default_factory=lambda: DEFAULT_T_BASE_CAM.copy())
     max_reprojection_error_px: float = 3.0
     coplanar: CoplanarConfig = field(default_factory=CoplanarConfig)
+    roi: RoiConfig | None = None
+    roi_state: RoiState = field(default_factory=RoiState)
 
     def poses(self, detections: Sequence[Detection]) -> list[MarkerPose]:
         """Poses for detections; degenerate or NaN ones are dropped, never passed on. The
@@ -88,7 +95,12 @@ class Perception:
         color: ColorOrder = "bgr",
     ) -> Percept:
         """Detect, estimate poses and build the behaviour's Observation for one frame."""
-        detections = self.detector.detect(image, color, self.camera)
+        if self.roi is not None and self.roi.enabled:
+            detections = detect_roi(
+                self.detector, self.roi_state, self.roi, image, color, self.camera
+            )
+        else:
+            detections = self.detector.detect(image, color, self.camera)
         poses = self.poses(detections)
         markers = tuple(to_observation(p, self.camera, self.T_base_cam, t) for p in poses)
         obs = Observation(
