@@ -15,6 +15,7 @@ import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -162,29 +163,47 @@ class _Frames:
     def __init__(self, behavior: Behavior[Any]) -> None:
         self.behavior = behavior
         self.onboard = behavior.contract.camera != "fixed"
-        self._key: int | None = None
+        # the step drawn last, held (an id alone could be a new step's at the same address)
+        self._step: LoopStep | None = None
         self._img: NDArray[np.uint8] | None = None
 
     def of(self, step: LoopStep) -> NDArray[np.uint8] | None:
+        if self._step is not step:
+            job = self.job(step)
+            self._img = None if job is None else job()
+            self._step = step
+        return self._img
+
+    def job(self, step: LoopStep) -> Callable[[], NDArray[np.uint8]] | None:
+        """The step's annotated frame as a call that draws it later, on another thread
+        (the recorder's video worker): the behaviour's own drawing is made now (its state
+        moves on), the frame is copied (the renderer may reuse it), the rest is immutable."""
         if step.image is None or step.percept is None:
             return None
-        if self._key != id(step):
-            tid = step.telemetry.get("target_id", math.nan)
-            goal = self.behavior.goal()
-            from markerservo.report.overlay import annotate
+        if self._step is step and self._img is not None:
+            img = self._img
+            return lambda: img
+        from markerservo.report.overlay import annotate
 
-            # an onboard camera's markers are labelled in base_link (x_R, as e_d is); a
-            # fixed camera's by their distance from it
-            self._img = annotate(
-                self.behavior.draw_overlay(step.image), step.percept.detections,
-                step.percept.poses, step.camera, state=step.state, command=step.command,
-                telemetry=step.telemetry, t=step.t,
-                highlight=int(tid) if math.isfinite(tid) else None,
-                markers=step.observation.markers if self.onboard else None,
-                d_desired=goal.distance if goal.kind == "stand_off" else None,
-            )  # fmt: skip
-            self._key = id(step)
-        return self._img
+        tid = step.telemetry.get("target_id", math.nan)
+        goal = self.behavior.goal()
+        base = self.behavior.draw_overlay(step.image)
+        base = base.copy() if base is step.image else base
+        # an onboard camera's markers are labelled in base_link (x_R, as e_d is); a fixed
+        # camera's by their distance from it
+        return partial(
+            annotate, base, step.percept.detections, step.percept.poses, step.camera,
+            state=step.state, command=step.command, telemetry=dict(step.telemetry), t=step.t,
+            highlight=int(tid) if math.isfinite(tid) else None,
+            markers=step.observation.markers if self.onboard else None,
+            d_desired=goal.distance if goal.kind == "stand_off" else None,
+        )  # fmt: skip
+
+
+# The run video keeps every n-th camera frame (its frame rate says so: 15 fps for a 30 fps
+# camera). Overlay and x264 cost ~4 ms a kept frame on the video thread; at every frame that
+# thread, not the loop, would set the pace of a fast run (benchmarks/bench_video.py).
+VIDEO_EVERY = 2
 
 
 class _Recording:
@@ -205,6 +224,7 @@ class _Recording:
         self.start = (r0.x, r0.y, r0.theta)  # the odometry frame is the robot's start pose
         self.gripper: str | None = None  # the last request sent: it holds until the next
         self.marker: int | None = None  # the goal's last named marker, kept while it is lost
+        self.camera_frames = 0
 
     def on_step(self, step: LoopStep) -> None:
         for tr in step.events:
@@ -221,10 +241,12 @@ class _Recording:
             truth=self._truth(truth, self.frames.behavior.goal()),
             tracks=tracks_of(self.world, truth),
         )  # fmt: skip
-        if self.wants_frames:
-            img = self.frames.of(step)
-            if img is not None:
-                self.rec.frame(step.t, img)
+        if self.wants_frames and step.image is not None:
+            keep = self.camera_frames % VIDEO_EVERY == 0
+            self.camera_frames += 1
+            job = self.frames.job(step) if keep else None
+            if job is not None:  # drawn and encoded on the recorder's video thread
+                self.rec.frame_later(step.t, job, (step.image.shape[1], step.image.shape[0]))
 
     def close(self) -> None:
         pass  # the runner closes the recorder with the run's verdict
@@ -411,12 +433,13 @@ def _recorder(
     rec = RunRecorder(
         config.out_dir or Path("."),
         behavior=bhv.name, scene=str(config.scene), seed=config.seed,
-        fps=1.0 / world.dt, video=config.video, limits=_limits_dict(limits),
+        fps=1.0 / world.dt / VIDEO_EVERY, video=config.video, limits=_limits_dict(limits),
         state_events=False, goal_states=bhv.contract.goal_states,
         distance_tolerance_m=goal.distance_tolerance,
         heading_tolerance_rad=goal.heading_tolerance,
         parameters=headline_params(bhv, config.params), goal_kind=goal.kind,
         goal_distance_m=_goal_distance(goal), marker_tracks=marker_tracks(world),
+        background_video=True,
     )  # fmt: skip
     _geometry(world, rec)
     return rec
@@ -499,6 +522,12 @@ def run(
     loop, camera = build_loop(
         world, bhv, config.backend, MarkerTracker() if config.tracker else None, config.calibrate
     )
+    # gray frames unless something shows colour or the behaviour reads it (detection needs
+    # only gray; a gray render costs a third)
+    color = bhv.contract.needs_image or config.view or config.record is not None or (
+        config.video and config.out_dir is not None)  # fmt: skip
+    for name in world.cameras:
+        world.set_color(name, color and name == camera)
     frames = _Frames(bhv)
     # before the recorder: a window that cannot open must not leave a half run directory
     if config.view:

@@ -66,7 +66,7 @@ from markerservo.report.html import REPORT as REPORT_HTML
 from markerservo.report.html import write_html
 from markerservo.report.overlay import CommandLike, command_tuple
 from markerservo.report.timeseries import TIMESERIES, write_csv
-from markerservo.report.video import VideoWriter
+from markerservo.report.video import BackgroundVideo, FrameJob, VideoWriter
 
 VIDEO = "video.mp4"
 ERRORS = "errors.png"
@@ -116,6 +116,8 @@ class RunRecorder:
     ``event(tr.t, "state", **tr.to_dict())`` before the step's ``sample``: the recorder
     then sees no change and writes no duplicate (or pass ``state_events=False``).
     ``figures=False`` skips the PNGs (batch sweeps); ``video=False`` the video.
+    ``background_video`` encodes the video on a worker thread (``BackgroundVideo``: the
+    caller waits only when it is several frames behind; ``frame_later`` also draws there).
 
     ``parameters`` (the behaviour's headline parameters, formatted with units), ``goal_kind``
     and ``goal_distance_m`` (the behaviour's ``Goal``) and ``marker_tracks`` (the track a
@@ -143,6 +145,7 @@ class RunRecorder:
         goal_kind: str = "none",
         goal_distance_m: float | None = None,
         marker_tracks: Mapping[int, str] | None = None,
+        background_video: bool = False,
     ) -> None:
         if not (math.isfinite(fps) and fps > 0):
             raise MarkerServoError(f"recorder frame rate must be positive, got {fps!r}")
@@ -177,9 +180,13 @@ class RunRecorder:
         self._last_t = self.t_start
         self._last_state: str | None = None
         self._metrics: dict[str, Any] | None = None
-        self._video: VideoWriter | None = (
-            VideoWriter(self.out_dir / VIDEO, self.fps) if video else None
-        )
+        self._video: VideoWriter | BackgroundVideo | None = None
+        if video:
+            # x264's fastest preset on one thread: 4x cheaper than veryfast and the same
+            # PSNR (~43 dB on rendered runs) in twice the bytes (~2 kB a frame)
+            writer = VideoWriter(self.out_dir / VIDEO, self.fps, preset="ultrafast",
+                                 tune="zerolatency", threads=1)  # fmt: skip
+            self._video = BackgroundVideo(writer) if background_video else writer
         self._last_frame_shape: tuple[int, int] | None = None
         self._events_bytes = 0  # of whole lines on disk
         self._lost: set[str] = set()  # outputs given up after a write failed (disk full)
@@ -231,6 +238,24 @@ class RunRecorder:
                 self._drop_video()
                 self._failed_early.append((VIDEO, exc))
                 raise
+
+    def frame_later(self, t: float, job: FrameJob, size: tuple[int, int]) -> None:
+        """Append the frame ``job()`` returns, made on the video's worker thread with
+        ``background_video`` (else now): the overlay is drawn off the caller's thread.
+        ``job`` must hold its own copies; ``size`` is the frame's (width, height)."""
+        self._check_open()
+        self._last_frame_shape = (int(size[0]), int(size[1]))
+        if self._video is None:
+            return
+        try:
+            if isinstance(self._video, BackgroundVideo):
+                self._video.submit(job)
+            else:
+                self._video.write(job())
+        except OutputError as exc:
+            self._drop_video()
+            self._failed_early.append((VIDEO, exc))
+            raise
 
     def sample(
         self,

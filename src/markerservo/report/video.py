@@ -6,22 +6,33 @@ bundles libx264. Output is yuv420p (the only chroma layout every browser decodes
 width and height (a yuv420p requirement; odd frames are padded, not cropped), and the
 ``moov`` atom is moved to the front (``+faststart``) so a browser can start playing before
 the whole file has arrived.
+
+``BackgroundVideo`` encodes on a worker thread, so that a run's loop does not wait for
+x264: the loop hands over a job that makes the frame (the overlay is drawn there too) and
+goes on; a bounded queue blocks the loop when the worker falls behind, so no frame is
+dropped and memory stays bounded.
 """
 
 from __future__ import annotations
 
 import contextlib
 import math
+import queue
+import signal
+import threading
+from collections.abc import Callable
 from fractions import Fraction
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from markerservo.draw import as_bgr
 from markerservo.errors import MarkerServoError, OutputError
+from markerservo.signals import HELD
 
 CODEC = "libx264"
 
@@ -46,6 +57,9 @@ class VideoWriter:
     another size is resized to it (a camera that changes resolution mid-run still gives a
     playable file). Odd sizes are padded by one black row/column.
 
+    ``crf``, ``preset`` and ``tune`` are x264's; ``threads``: x264's threads (0: as many as
+    it likes, which on a loaded machine compete with the caller).
+
     >>> with VideoWriter("run/video.mp4", fps=30) as vw:   # doctest: +SKIP
     ...     vw.write(frame_bgr)
     """
@@ -59,6 +73,8 @@ class VideoWriter:
         *,
         crf: int = 23,
         preset: str = "veryfast",
+        tune: str | None = None,
+        threads: int = 0,
     ) -> None:
         if not (isinstance(fps, int | float) and math.isfinite(fps) and fps > 0):
             raise MarkerServoError(f"video frame rate must be a positive number, got {fps!r}")
@@ -84,6 +100,8 @@ class VideoWriter:
         self._av = av
         self._crf = int(crf)
         self._preset = preset
+        self._tune = tune
+        self._threads = int(threads)
         self._size: tuple[int, int] | None = (width, height) if width and height else None
         self._container: Any = None
         self._stream: Any = None
@@ -106,7 +124,11 @@ class VideoWriter:
         stream.pix_fmt = "yuv420p"
         stream.time_base = Fraction(1, 1) / rate
         stream.codec_context.time_base = stream.time_base
-        stream.options = {"crf": str(self._crf), "preset": self._preset}
+        options = {"crf": str(self._crf), "preset": self._preset}
+        if self._tune:
+            options["tune"] = self._tune
+        stream.options = options
+        stream.codec_context.thread_count = self._threads
         self._stream = stream
 
     def write(self, frame_bgr: NDArray[Any]) -> None:
@@ -120,19 +142,21 @@ class VideoWriter:
             )
         if img.dtype != np.uint8 and img.dtype != np.uint16:
             raise MarkerServoError(f"a video frame must be uint8 (or uint16), got {img.dtype}")
-        img = as_bgr(img)
+        if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
+            img = as_bgr(img)  # a copy; a BGR frame is only read
         if self._size is None:
             self._size = (img.shape[1], img.shape[0])
         if self._stream is None:
             self._open(*self._size)
         w, h = self._size
         if (img.shape[1], img.shape[0]) != (w, h):
-            import cv2
-
             img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
         if w % 2 or h % 2:
             img = np.pad(img, ((0, h % 2), (0, w % 2), (0, 0)))
-        frame = self._av.VideoFrame.from_ndarray(np.ascontiguousarray(img), format="bgr24")
+        # OpenCV's BT.601 limited-range I420, as swscale's bgr24 -> yuv420p, at a fraction of
+        # its cost (and the frame's pixels are read once, here)
+        yuv = np.asarray(cv2.cvtColor(np.ascontiguousarray(img), cv2.COLOR_BGR2YUV_I420), np.uint8)
+        frame = self._av.VideoFrame.from_ndarray(yuv, format="yuv420p")
         frame.pts = self.frames
         try:
             for packet in self._stream.encode(frame):
@@ -187,6 +211,93 @@ class VideoWriter:
         tb: TracebackType | None,
     ) -> None:
         self.close()
+
+
+FrameJob = Callable[[], NDArray[Any]]
+
+
+class BackgroundVideo:
+    """A ``VideoWriter`` fed by a worker thread.
+
+    ``submit(job)`` queues a callable that returns the frame (drawing included) and
+    returns at once, or blocks while ``max_pending`` jobs wait (back-pressure: nothing is
+    dropped, memory is bounded). A job must not touch anything the caller changes later
+    (hand it copies). An error in the worker (a full disk: ``OutputError``) is raised in
+    the caller's thread by the next ``submit`` or by ``close``, which also waits for the
+    queued frames and finishes the file. ``frames`` counts the frames submitted.
+    """
+
+    def __init__(self, writer: VideoWriter, max_pending: int = 8) -> None:
+        self.writer = writer
+        self.path = writer.path
+        self.frames = 0
+        self._jobs: queue.Queue[FrameJob | None] = queue.Queue(maxsize=max(1, max_pending))
+        self._error: BaseException | None = None
+        self._closed = False
+        self._thread = threading.Thread(target=self._work, name="video-writer", daemon=True)
+        self._thread.start()
+
+    def _work(self) -> None:
+        # Ctrl-C and SIGTERM are the main thread's: taken here, they would land in the
+        # middle of a step that holds them there (markerservo.signals)
+        signal.pthread_sigmask(signal.SIG_BLOCK, HELD)
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            if self._error is not None:
+                continue  # drain: the file is given up, the caller is told
+            try:
+                self.writer.write(job())
+            except BaseException as exc:  # surfaced in the caller's thread
+                self._error = exc
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            exc, self._error = self._error, None
+            raise exc
+
+    def submit(self, job: FrameJob) -> None:
+        """Queue one frame (blocks while the queue is full)."""
+        if self._closed:
+            raise MarkerServoError(f"video {self.path} is already closed; no more frames")
+        self._raise()
+        self._jobs.put(job)
+        self.frames += 1
+
+    def write(self, frame_bgr: NDArray[Any]) -> None:
+        """Queue a copy of one frame (the caller may reuse its buffer)."""
+        img = np.array(frame_bgr, copy=True)
+        self.submit(lambda: img)
+
+    def _join(self) -> None:
+        if self._thread.is_alive():
+            self._jobs.put(None)
+            self._thread.join()
+
+    def close(self) -> None:
+        """Encode what is queued and finish the file (the worker's error, if any, raised
+        here). Safe to call twice."""
+        if self._closed:
+            return
+        self._closed = True
+        self._join()
+        if self._error is not None:
+            self.writer.discard()
+            self._raise()
+        self.writer.close()
+
+    def discard(self) -> None:
+        """Stop the worker and remove the unfinished file."""
+        self._closed = True
+        self._error = self._error or MarkerServoError("discarded")  # drop what is queued
+        self._join()
+        self._error = None
+        self.writer.discard()
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
 
 
 def read_video(path: str | Path) -> tuple[str, list[NDArray[np.uint8]]]:
