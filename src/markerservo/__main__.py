@@ -17,10 +17,14 @@ def main() -> int:
     try:
         from markerservo.cli import main as cli_main
 
-        return cli_main()
+        code = cli_main()
     except KeyboardInterrupt:  # only once the signals are released, e.g. at the very end
         print("interrupted", file=sys.stderr)
         return 130
+    # the command is done and said so: a Ctrl-C now would only kill the interpreter's
+    # shutdown (exit status -2) and hide the command's own exit code
+    signals.take()
+    return code
 
 
 if __name__ == "__main__":

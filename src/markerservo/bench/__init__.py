@@ -30,6 +30,7 @@ _HELP = {
     "control": "success rate and time-to-goal over randomised starts per behaviour",
     "robustness": "every behaviour over random starts under realistic sensing, judged",
     "peers": "our IBVS on ViSP's tutorial-ibvs-4pts and RVC3's IBVS example",
+    "speed": "the real loop per stage beside its OpenCV floor; start-up; video; robots",
 }
 
 
