@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from markerservo.bench.profiler import Profile, instrument
-from markerservo.bench.results import SuiteOutput, Table
+from markerservo.bench.results import SuiteOutput, Table, new_figure, save_figure
 from markerservo.bench.timing import fix_threads
 
 STAGES = ("render", "detection", "pose", "world", "rest")
@@ -130,6 +130,26 @@ def measure_loop(profile: str, reps: int, duration: float) -> tuple[Table, dict[
     return table, loop
 
 
+def _plot(loops: dict[str, dict[str, Any]], out: Path) -> str:
+    """Per profile, each stage's time per frame: its OpenCV calls solid, the Python around
+    them hatched on top, so the distance to the floor shows as the hatched part."""
+    fig, axes = new_figure(len(loops), 1, size=(5.2 * len(loops), 3.8))
+    for ax, (profile, loop) in zip(axes.flat, loops.items(), strict=True):
+        names = list(STAGES)
+        cv = [loop["stages"][s]["opencv_ms"] for s in names]
+        py = [loop["stages"][s]["ms"] - loop["stages"][s]["opencv_ms"] for s in names]
+        ax.bar(names, cv, color="tab:blue", label="OpenCV calls (the floor)")
+        ax.bar(names, py, bottom=cv, color="white", edgecolor="tab:blue", hatch="//",
+               label="Python around them")  # fmt: skip
+        ax.set_ylabel("ms per camera frame")
+        ax.set_title(f"{profile}: {loop['total_ms']:.2f} ms/frame = {loop['ratio']:.2f}x "
+                     f"its OpenCV calls, {loop['real_time_factor_median']:.1f}x real time",
+                     fontsize=9)  # fmt: skip
+        ax.legend(fontsize=8)
+    fig.suptitle("the real loop (runner.run, chase_moving 640x480, 1 OpenCV thread)", fontsize=10)
+    return save_figure(fig, out, "speed.png")
+
+
 def run(quick: bool, out: Path) -> SuiteOutput:
     machine = fix_threads(1)
     reps, duration = (1, 4.0) if quick else (5, 20.0)
@@ -156,4 +176,5 @@ def run(quick: bool, out: Path) -> SuiteOutput:
              f"instrumentation: {ideal['wrapper_ms']:.3f} ms/frame (ideal) of wrapper calls, "
              "inside the Python part of the stages (the plain runs carry none)",
              "x its floor = the stage's time / the time of the OpenCV calls inside it"]  # fmt: skip
-    return SuiteOutput(data, [ideal_t, real_t, goals], [], notes)
+    figure = _plot({"ideal": ideal, "realistic": real}, out)
+    return SuiteOutput(data, [ideal_t, real_t, goals], [figure], notes)
