@@ -76,7 +76,11 @@ def test_pick_and_follow_drives_the_robomaster_gripper_action() -> None:
         NodeProcess("markerservo", ["ros", "servo", "pick-and-follow", "--robot", "robomaster_ep",
                                     "--ros-args", "-r", f"__ns:={NS}",
                                     "-p", f"marker_sizes:={MARKER_SIZES}",
-                                    "-p", "gripper_topic:=gripper_string_not_read"],
+                                    "-p", "gripper_topic:=gripper_string_not_read",
+                                    # the whole suite beside it can slow the sim's renders
+                                    # until frames arrive 0.33 s old (one fresh-clone run):
+                                    # this test is the gripper action; staleness has its own
+                                    "-p", "max_image_age:=0.6"],
                     env) as servo,
         TestNode("robomaster_gripper", env) as tn,
     ):  # fmt: skip
