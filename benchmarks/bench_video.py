@@ -98,7 +98,7 @@ def gil(frames: list[np.ndarray]) -> dict[str, float]:
             "encode_batch_s": enc_alone}  # fmt: skip
 
 
-def runner_pairs(pairs: int, duration: float) -> dict[str, Any]:
+def runner_pairs(pairs: int, duration: float, profile: str) -> dict[str, Any]:
     walls: dict[bool, list[float]] = {True: [], False: []}
     frames = 0
     with tempfile.TemporaryDirectory() as tmp:
@@ -106,7 +106,7 @@ def runner_pairs(pairs: int, duration: float) -> dict[str, Any]:
             for video in (True, False) if k % 2 else (False, True):
                 cfg = RunConfig(behavior="chase", scene="chase_moving", seed=0, video=video,
                                 out_dir=Path(tmp) / f"run{k}{int(video)}", duration=duration,
-                                settle_s=None)  # fmt: skip
+                                settle_s=None, profile=profile)  # fmt: skip
                 t0 = time.perf_counter()
                 r = run(cfg)
                 walls[video].append(time.perf_counter() - t0)
@@ -127,6 +127,8 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--every", type=int, nargs="+", default=[runner.VIDEO_EVERY],
                     help="video keeps every n-th camera frame (runner.VIDEO_EVERY)")  # fmt: skip
+    ap.add_argument("--profiles", nargs="+", default=["ideal", "realistic"],
+                    help="sensing profiles of the runs (the CLI's default is realistic)")
     ap.add_argument("--skip-encoders", action="store_true")
     args = ap.parse_args()
     cv2.setNumThreads(1)
@@ -139,12 +141,13 @@ def main() -> None:
             how = "I420 via OpenCV" if i420 else "bgr24 via swscale"
             print(f"x264 {preset} {tune or ''} {how}: {ms:.2f} ms/frame, {kb:.1f} kB/frame, "
                   f"PSNR {psnr:.1f} dB", flush=True)  # fmt: skip
-    for every in args.every:
+    for every, profile in ((e, p) for e in args.every for p in args.profiles):
         runner.VIDEO_EVERY = every
-        res = runner_pairs(args.pairs, args.duration)
-        print(f"runner, video every {every} camera frame(s):", res)
+        res = runner_pairs(args.pairs, args.duration, profile)
+        print(f"runner, {profile} sensing, video every {every} camera frame(s):", res)
         per = res["video_ms_per_frame_in_loop"]
-        print(f"every {every}: median wall ratio video/no video {res['median_ratio']:.3f}; "
+        print(f"{profile}, every {every}: median wall ratio video/no video "
+              f"{res['median_ratio']:.3f}; "
               f"video costs the loop {per:.2f} ms a camera frame; load average "
               f"{os.getloadavg()}", flush=True)  # fmt: skip
 

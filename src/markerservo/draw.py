@@ -34,6 +34,9 @@ def as_bgr(image: NDArray[Any]) -> NDArray[np.uint8]:
     return img.copy()
 
 
+_OUTLINE_KERNEL = np.ones((3, 3), np.uint8)
+
+
 def put_text(
     img: NDArray[np.uint8],
     text: str,
@@ -59,13 +62,16 @@ def put_text(
         return
     mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
     cv2.putText(mask, text, (x - x0, y - y0), cv2.FONT_HERSHEY_SIMPLEX, scale, 255, 1, cv2.LINE_AA)
-    outline = cv2.dilate(mask, np.ones((3, 3), np.uint8))
-    roi = img[y0:y1, x0:x1].astype(np.float32)
-    a_out = outline[..., None].astype(np.float32) / 255.0
-    a_txt = mask[..., None].astype(np.float32) / 255.0
-    roi *= 1.0 - a_out
-    roi = roi * (1.0 - a_txt) + np.asarray(color, np.float32) * a_txt
-    img[y0:y1, x0:x1] = np.clip(roi + 0.5, 0, 255).astype(np.uint8)
+    outline = cv2.dilate(mask, _OUTLINE_KERNEL)
+    roi = img[y0:y1, x0:x1]
+    # roi (1 - outline) + colour x text, in two OpenCV blends (NumPy float blending cost
+    # 4x as much on the video thread, where every frame's HUD is drawn)
+    inv = cv2.bitwise_not(outline)
+    w_txt = cv2.multiply(mask, 1.0 / 255.0, dtype=cv2.CV_32F)
+    dark = cv2.multiply(roi, cv2.merge((inv, inv, inv)), scale=1.0 / 255.0)
+    ink = np.empty_like(roi)
+    ink[:] = color
+    roi[:] = cv2.blendLinear(ink, dark, w_txt, 1.0 - w_txt)
 
 
 def draw_axes(

@@ -213,7 +213,7 @@ class _Recording:
 
     def __init__(
         self, rec: RunRecorder, world: World, frames: _Frames, video: bool,
-        evaluation: RunEvaluation,
+        evaluation: RunEvaluation, camera: str,
     ) -> None:  # fmt: skip
         self.rec = rec
         self.world = world
@@ -225,6 +225,8 @@ class _Recording:
         self.gripper: str | None = None  # the last request sent: it holds until the next
         self.marker: int | None = None  # the goal's last named marker, kept while it is lost
         self.camera_frames = 0
+        # 1: the world renders only the frames to keep in colour; else keep every n-th
+        self.color_stride = 1 if world.cameras[camera].color_every > 1 else VIDEO_EVERY
 
     def on_step(self, step: LoopStep) -> None:
         for tr in step.events:
@@ -242,7 +244,11 @@ class _Recording:
             tracks=tracks_of(self.world, truth),
         )  # fmt: skip
         if self.wants_frames and step.image is not None:
-            keep = self.camera_frames % VIDEO_EVERY == 0
+            # every VIDEO_EVERY-th frame; when the world renders only those in colour
+            # (``World.set_color(every=...)``), the colour ones, whatever was delivered
+            if self.color_stride == 1 and step.image.ndim != 3:
+                return
+            keep = self.camera_frames % self.color_stride == 0
             self.camera_frames += 1
             job = self.frames.job(step) if keep else None
             if job is not None:  # drawn and encoded on the recorder's video thread
@@ -523,11 +529,12 @@ def run(
         world, bhv, config.backend, MarkerTracker() if config.tracker else None, config.calibrate
     )
     # gray frames unless something shows colour or the behaviour reads it (detection needs
-    # only gray; a gray render costs a third)
-    color = bhv.contract.needs_image or config.view or config.record is not None or (
-        config.video and config.out_dir is not None)  # fmt: skip
+    # only gray; a gray render costs a third); a video alone needs only the frames it keeps
+    every_frame = bhv.contract.needs_image or config.view or config.record is not None
+    video = config.video and config.out_dir is not None
     for name in world.cameras:
-        world.set_color(name, color and name == camera)
+        world.set_color(name, (every_frame or video) and name == camera,
+                        every=1 if every_frame else VIDEO_EVERY)  # fmt: skip
     frames = _Frames(bhv)
     # before the recorder: a window that cannot open must not leave a half run directory
     if config.view:
@@ -537,7 +544,7 @@ def run(
     rec = _recorder(config, world, bhv, loop.limiter.limits) if config.out_dir is not None else None
     evaluation = RunEvaluation(world, camera, watch_view=bhv.goal().kind == "stop_in_view")
     if rec is not None:
-        loop.observers.append(_Recording(rec, world, frames, config.video, evaluation))
+        loop.observers.append(_Recording(rec, world, frames, config.video, evaluation, camera))
     loop.observers.append(evaluation)
     wall0 = time.monotonic()
     try:

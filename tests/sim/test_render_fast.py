@@ -11,6 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
+from markerservo.errors import MarkerServoError
 from markerservo.markers import Detector
 from markerservo.messages import Command
 from markerservo.pose import forward_camera
@@ -207,3 +208,27 @@ def test_runner_renders_gray_unless_colour_is_shown(tmp_path: Path) -> None:
         run(cfg, world=world)
         assert world.cameras["front"].color is not gray
         assert world.render_camera("front").ndim == (2 if gray else 3)
+
+
+def test_a_camera_can_render_only_every_nth_capture_in_colour() -> None:
+    world = World.from_scene("chase", seed=0)
+    world.set_color("front", True, every=3)
+    dims = [world.step(Command(0.0, 0.0, 0.3)).images["front"].ndim for _ in range(7)]
+    assert dims == [3, 2, 2, 3, 2, 2, 3]
+    with pytest.raises(MarkerServoError, match="every must be an integer >= 1"):
+        world.set_color("front", True, every=0)
+
+
+def test_a_run_video_renders_colour_only_for_the_frames_it_keeps(tmp_path: Path) -> None:
+    from markerservo import runner
+    from markerservo.report.video import read_video
+
+    world = World.from_scene("chase", seed=0)
+    r = runner.run(runner.RunConfig("chase", "chase", duration=1.0, out_dir=tmp_path,
+                                    settle_s=None, profile="ideal"), world=world)  # fmt: skip
+    assert world.cameras["front"].color_every == runner.VIDEO_EVERY
+    _, frames = read_video(tmp_path / "video.mp4")
+    kept = -(-r.metrics["camera_frames"] // runner.VIDEO_EVERY)
+    assert len(frames) == r.metrics["video_frames"] == kept > 0
+    # colour frames (the scene's floor and walls are not gray), not gray ones made BGR
+    assert all(np.abs(f[..., 0].astype(int) - f[..., 2]).mean() > 2.0 for f in frames)

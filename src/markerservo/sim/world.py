@@ -149,6 +149,11 @@ class SimCamera:
     rng: np.random.Generator = field(repr=False, default_factory=np.random.default_rng)
     next_index: int = 1
     color: bool = True  # False: gray frames (HxW), when nothing downstream shows colour
+    color_every: int = 1  # with color: captures 1, 1 + n, 1 + 2n ... in colour, the rest gray
+
+    def color_of(self, index: int) -> bool:
+        """Whether capture ``index`` (1, 2, ...) is rendered in colour."""
+        return self.color and (index - 1) % self.color_every == 0
 
     @property
     def distorted(self) -> bool:
@@ -629,12 +634,17 @@ class World:
         r.v = r.vy = r.w = 0.0
         self._version += 1
 
-    def set_color(self, camera: str, color: bool) -> None:
+    def set_color(self, camera: str, color: bool, every: int = 1) -> None:
         """BGR frames from ``camera`` (True), or gray ones (HxW: detection needs no more;
-        a third of the drawing and noise; ``cvtColor`` of the BGR frame to within a level)."""
+        a third of the drawing and noise; ``cvtColor`` of the BGR frame to within a level).
+        ``every``: with ``color``, only the first capture and every ``every``-th after it
+        in colour (a video that keeps every n-th frame), the others gray."""
         if camera not in self.cameras:
             raise MarkerServoError(f"no camera named {camera!r}; cameras: {sorted(self.cameras)}")
+        if not (isinstance(every, int) and every >= 1):
+            raise MarkerServoError(f"every must be an integer >= 1, got {every!r}")
         self.cameras[camera].color = bool(color)
+        self.cameras[camera].color_every = every
 
     def _edited(self) -> None:
         self._edits += 1
@@ -847,29 +857,34 @@ class World:
                               self._occluders_at(snap))  # fmt: skip
 
     # --- rendering -------------------------------------------------------------------------
-    def render_camera(self, name: str, t: float | None = None, effects: bool = True) -> Image:
+    def render_camera(
+        self, name: str, t: float | None = None, effects: bool = True, color: bool | None = None
+    ) -> Image:
         """The frame camera ``name`` captures at time ``t`` (default now), with its effects
-        (motion blur averages renders over the exposure) drawn from its own rng."""
+        (motion blur averages renders over the exposure) drawn from its own rng; ``color``:
+        BGR or gray (default: the camera's ``set_color``)."""
         t = self.time if t is None else t
         cam = self.cameras[name]
+        color = cam.color if color is None else color
         fx = cam.effects
         n = fx.blur_samples if (effects and fx.exposure > 0) else 1
         if n == 1:
-            img = self._render_at(cam, t)
+            img = self._render_at(cam, t, color)
         else:
             w, h = cam.model.size
-            acc = np.zeros((h, w, 3) if cam.color else (h, w), np.float32)
+            acc = np.zeros((h, w, 3) if color else (h, w), np.float32)
             for j in range(n):
-                cv2.accumulate(self._render_at(cam, t - fx.exposure * (1.0 - j / (n - 1))), acc)
+                tj = t - fx.exposure * (1.0 - j / (n - 1))
+                cv2.accumulate(self._render_at(cam, tj, color), acc)
             # the mean, rounded half up, in place (0.5 <= acc / n + 0.5 <= 255.5: no clip)
             np.divide(acc, n, out=acc)
             acc += 0.5
             img = acc.astype(np.uint8)
         return apply_effects(img, fx.at(t), cam.rng) if effects else img
 
-    def _render_at(self, cam: SimCamera, t: float) -> Image:
+    def _render_at(self, cam: SimCamera, t: float, color: bool) -> Image:
         geo = self._scene_geometry(self._snapshot(t), cam.robot, cam.distorted)
-        return render_clean(cam.model, self.camera_pose(cam.name, t), geo, gray=not cam.color)
+        return render_clean(cam.model, self.camera_pose(cam.name, t), geo, gray=not color)
 
     def top_view(self, size: int = 800) -> Image:
         """A near-orthographic view from above with robot names and headings (for authors)."""
@@ -927,19 +942,19 @@ class World:
         t0 = self.time
         self._steps += 1
         t_end = self._steps * self.dt
-        captures: list[tuple[float, str]] = []
+        captures: list[tuple[float, str, bool]] = []
         for cam in self.cameras.values():
             while True:
                 tc = cam.next_index / cam.fps
                 if tc > t_end + _EPS:
                     break
-                captures.append((tc, cam.name))
+                captures.append((tc, cam.name, cam.color_of(cam.next_index)))
                 cam.next_index += 1
         captures.sort()
         contacts: list[str] = []
-        for tc, name in captures:
+        for tc, name, color in captures:
             self._advance(tc, contacts)
-            img = self.render_camera(name, tc)
+            img = self.render_camera(name, tc, color=color)
             vis = self._visibility_job(name, tc)
             cam = self.cameras[name]
             self._pending.append((tc + cam.latency, name, tc, img, vis))
