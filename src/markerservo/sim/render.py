@@ -820,9 +820,13 @@ def _inks_of(solid: Solid, placed: Placed | None, gray: bool) -> list[Ink]:
     if inks is None:
         if placed is not None and placed.tint is not None:
             cols = _shades(placed.tint, solid._normals @ placed.T_world_body[:3, :3].T)
+            # a turning body has new shades every frame: their grays in one conversion
+            # (``gray_of`` would convert and keep each new colour on its own)
+            inks = (np.asarray(cv2.cvtColor(np.clip(np.array([cols]), 0, 255).astype(np.uint8),
+                                            cv2.COLOR_BGR2GRAY)).reshape(-1).tolist()
+                    if gray else list(cols))  # fmt: skip
         else:
-            cols = [f.color for f in solid.faces]
-        inks = [_ink(c, gray) for c in cols]
+            inks = [_ink(f.color, gray) for f in solid.faces]
         cache[gray] = inks
     return inks
 

@@ -105,6 +105,11 @@ class Footprint:
     radius: float = 0.0
     hx: float = 0.0
     hy: float = 0.0
+    bound: float = field(init=False, repr=False)  # the bounding circle's radius
+
+    def __post_init__(self) -> None:
+        r = self.radius if self.radius > 0 else math.hypot(self.hx, self.hy)
+        object.__setattr__(self, "bound", r)
 
     def overlaps(self, other: Footprint) -> bool:
         return _overlap(self, other)
@@ -247,9 +252,7 @@ def _grow(f: Footprint, m: float) -> Footprint:
 
 
 def _overlap(a: Footprint, b: Footprint) -> bool:
-    ra = a.radius if a.radius > 0 else math.hypot(a.hx, a.hy)
-    rb = b.radius if b.radius > 0 else math.hypot(b.hx, b.hy)
-    if (a.x - b.x) ** 2 + (a.y - b.y) ** 2 >= (ra + rb) ** 2:
+    if (a.x - b.x) ** 2 + (a.y - b.y) ** 2 >= (a.bound + b.bound) ** 2:
         return False  # bounding circles apart
     if a.radius > 0 and b.radius > 0:
         return math.hypot(a.x - b.x, a.y - b.y) < a.radius + b.radius
@@ -1111,8 +1114,15 @@ class World:
         still drive out of it)."""
         bodies = self._bodies_now()
         new, now = r.footprint(x, y, th), bodies[r.name]
-        return [b.name for n, b in bodies.items() if n != r.name and _overlap(new, b)
-                and not _overlap(now, b)]  # fmt: skip
+        nx, ny, nb = new.x, new.y, new.bound
+        out = []
+        for n, b in bodies.items():
+            dx, dy, rr = b.x - nx, b.y - ny, b.bound + nb
+            # most bodies are far: their bounding circles are compared here, not in a call
+            if dx * dx + dy * dy < rr * rr and n != r.name and _overlap(new, b) \
+                    and not _overlap(now, b):  # fmt: skip
+                out.append(b.name)
+        return out
 
     def _bodies_now(self) -> dict[str | int, Footprint]:
         """Footprints of walls, obstacles, free objects, then robots (by name), kept for a
