@@ -10,7 +10,13 @@ import pytest
 from markerservo.errors import MarkerServoError
 from markerservo.markers import Detection, Detector
 from markerservo.messages import Command
-from markerservo.roi_tracking import RoiConfig, RoiDetector, RoiState, plan_regions
+from markerservo.roi_tracking import (
+    RoiConfig,
+    RoiDetector,
+    RoiState,
+    plan_regions,
+    region_min_perimeters,
+)
 from markerservo.sim import MarkerSpec, World, load_scene, upright_pose
 
 
@@ -138,6 +144,43 @@ def test_overlapping_boxes_are_merged_and_a_size_change_reads_the_whole_frame() 
 
 
 def test_config_is_checked() -> None:
-    for bad in ({"full_every": 0}, {"margin_rel": -1.0}, {"margin_px": -2}, {"max_area": 0.0}):
+    for bad in ({"full_every": 0}, {"margin_rel": -1.0}, {"margin_px": -2}, {"max_area": 0.0},
+                {"min_perimeter_rel": 1.0}, {"min_perimeter_rel": math.nan}):  # fmt: skip
         with pytest.raises(MarkerServoError):
             RoiConfig(**bad)
+
+
+def test_a_box_reads_outlines_down_to_half_of_its_smallest_marker() -> None:
+    big = np.array([[100.0, 100], [140, 100], [140, 140], [100, 140]])  # perimeter 160
+    small = big / 4 + [118, 118]  # 10 px sides, inside the big one's box
+    lone = big + 300
+    st = RoiState(corners={("D", 1): big, ("D", 2): small, ("D", 3): lone}, shape=(480, 640))
+    boxes = plan_regions(st, RoiConfig(), (480, 640), 12)
+    assert boxes is not None and len(boxes) == 2
+    floors = region_min_perimeters(st, boxes, 0.5)
+    assert sorted(floors) == [20.0, 80.0]
+    assert region_min_perimeters(RoiState(), boxes, 0.5) == [0.0, 0.0]
+
+
+def test_a_close_markers_box_skips_its_cells_and_keeps_its_corners() -> None:
+    """A marker 0.35 m ahead: its cells are outlines of their own; the box does not decode
+    them (rejected candidates fall) and the marker's corners are the full frame's."""
+    world = _world([MarkerSpec(3, 0.10, upright_pose(0.35, 0.0, 0.12, math.pi))], x=0.0)
+    det = Detector("DICT_5X5_250")
+    frames = _turning_frames(world, 6, w=0.2)
+    roi = RoiDetector(det, RoiConfig(full_every=1000))
+    for img in frames:
+        got, want = roi.detect(img), det.detect(img)
+        assert [d.id for d in got] == [d.id for d in want] == [3]
+        np.testing.assert_array_equal(got[0].corners, want[0].corners)
+    assert roi.state.region_passes == len(frames) - 1
+    q = roi.state.corners[("DICT_5X5_250", 3)]
+    regions = plan_regions(roi.state, roi.config, frames[-1].shape[:2], det.region_guard_px)
+    assert regions is not None
+    gray = np.ascontiguousarray(frames[-1].mean(axis=2).astype(np.uint8))
+    x0, y0, x1, y1 = regions[0]
+    crop = gray[y0:y1, x0:x1]
+    every = det._cv_reader_for(crop, 640).read(crop)[1]
+    floor = 0.5 * float(np.linalg.norm(q - np.roll(q, 1, axis=0), axis=1).sum())
+    fewer = det._cv_reader_for(crop, 640, floor).read(crop)[1]
+    assert len(fewer) < len(every) / 2

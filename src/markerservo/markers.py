@@ -8,6 +8,7 @@ back end per dictionary (``resolve_backend``) and an id filter.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import cache
@@ -342,7 +343,7 @@ class Detector:
             params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_NONE
         self._cv = _OpenCVReader(self._cv_names, params) if self._cv_names else None
         self._params = params
-        self._cv_regions: dict[tuple[int, int], _OpenCVReader] = {}  # by (image, crop) size
+        self._cv_regions: dict[tuple[int, int, int], _OpenCVReader] = {}  # by sizes, floor
         # A crop holds one candidate at ~45 % of its width: contours much smaller than that
         # are not worth decoding (OpenCV's rate is perimeter / the image's longer side).
         crop_params = _copy_parameters(self._refine_params)  # upsampled: OpenCV's own sub-pixel
@@ -388,6 +389,7 @@ class Detector:
         regions: Sequence[Region],
         color: ColorOrder = "bgr",
         camera: CameraModel | None = None,
+        min_perimeter_px: Sequence[float] | None = None,
     ) -> list[Detection]:
         """``detect`` on the pixel boxes ``regions`` ((x0, y0, x1, y1), ends exclusive,
         inside the image, not overlapping) only, corners in full-image pixels.
@@ -397,31 +399,41 @@ class Detector:
         box with the whole image's perimeter limits, the adaptive threshold differs only
         within half its window of a box's edge, and the edge fit runs on the full image.
         Only the boxes are converted to gray (a colour frame's remaining pixels are never
-        read)."""
+        read). ``min_perimeter_px``: per box, outlines shorter than this are not read
+        there (never below the detector's own limit): a box around a marker need not
+        decode that marker's cells as candidates."""
+        if min_perimeter_px is not None and len(min_perimeter_px) != len(regions):
+            raise DetectionError(
+                f"give one minimum perimeter per region: {len(min_perimeter_px)} for "
+                f"{len(regions)} regions"
+            )
         gray = _gray_of_regions(image, color, regions)
         full_dim = max(gray.shape[:2])
         first: list[tuple[str, int, FloatArray]] = []
         more: list[tuple[str, int, FloatArray]] = []
-        for x0, y0, x1, y1 in regions:
+        for k, (x0, y0, x1, y1) in enumerate(regions):
             crop = gray[y0:y1, x0:x1]
             if crop.shape[0] < 8 or crop.shape[1] < 8:
                 continue
             shift = np.array([x0, y0], dtype=np.float64)
-            a, b = self._find(crop, full_dim)
+            floor = 0.0 if min_perimeter_px is None else float(min_perimeter_px[k])
+            a, b = self._find(crop, full_dim, floor)
             first += [(n, i, q + shift) for n, i, q in a]
             more += [(n, i, q + shift) for n, i, q in b]
         return self._finish(gray, self._subpixel(gray, first) + more, camera)
 
     def _find(
-        self, gray: NDArray[np.uint8], full_dim: int | None = None
+        self, gray: NDArray[np.uint8], full_dim: int | None = None, min_perimeter_px: float = 0.0
     ) -> tuple[list[tuple[str, int, FloatArray]], list[tuple[str, int, FloatArray]]]:
         """(dictionary, id, corners) of every back end on ``gray``: OpenCV's first pass
         (before its sub-pixel step, ``_subpixel``) and the rest; ``full_dim``: the longer
-        side of the image ``gray`` is a crop of (None: ``gray`` is the image)."""
+        side of the image ``gray`` is a crop of (None: ``gray`` is the image), and
+        ``min_perimeter_px`` the shortest outline OpenCV reads in it."""
         first: list[tuple[str, int, FloatArray]] = []
         found: list[tuple[str, int, FloatArray]] = []
         if self._cv is not None and self._cv_crop is not None:
-            reader = self._cv if full_dim is None else self._cv_reader_for(gray, full_dim)
+            reader = (self._cv if full_dim is None
+                      else self._cv_reader_for(gray, full_dim, min_perimeter_px))  # fmt: skip
             first, rejected = reader.read(gray)
             if self.small_markers is not None and rejected:
                 modules = max(self._modules[n] for n in self._cv_names)
@@ -459,11 +471,18 @@ class Detector:
             out.append((name, marker_id, pts.reshape(4, 2).astype(np.float64)))
         return out
 
-    def _cv_reader_for(self, crop: NDArray[np.uint8], full_dim: int) -> _OpenCVReader:
+    def _cv_reader_for(
+        self, crop: NDArray[np.uint8], full_dim: int, min_perimeter_px: float = 0.0
+    ) -> _OpenCVReader:
         """A reader for a crop of an image whose longer side is ``full_dim``: OpenCV's
         perimeter limits are rates of the image's longer side, so they are rescaled to
-        keep the whole image's limits in pixels (a crop must not accept smaller quads)."""
-        key = (full_dim, max(crop.shape[:2]))
+        keep the whole image's limits in pixels (a crop must not accept smaller quads),
+        the lower one raised to ``min_perimeter_px`` (rounded down to a quarter octave:
+        a few readers serve every size)."""
+        floor = 0
+        if min_perimeter_px > self._params.minMarkerPerimeterRate * full_dim:
+            floor = math.floor(4.0 * math.log2(min_perimeter_px))
+        key = (full_dim, max(crop.shape[:2]), floor)
         reader = self._cv_regions.get(key)
         if reader is None:
             if len(self._cv_regions) > 256:  # crop sizes vary: bound the cache
@@ -471,6 +490,8 @@ class Detector:
             p = _copy_parameters(self._params)
             scale = full_dim / key[1]
             p.minMarkerPerimeterRate = self._params.minMarkerPerimeterRate * scale
+            if floor:
+                p.minMarkerPerimeterRate = max(p.minMarkerPerimeterRate, 2.0 ** (floor / 4.0) / key[1])
             p.maxMarkerPerimeterRate = self._params.maxMarkerPerimeterRate * scale
             reader = self._cv_regions[key] = _OpenCVReader(self._cv_names, p)
         return reader

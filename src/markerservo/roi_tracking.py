@@ -13,6 +13,11 @@ pass
 - while the last frame had no markers, for a new image size, or when the boxes would cover
   most of the frame anyway.
 
+A box reads only outlines at least half as long as the smallest marker it tracks (a marker
+does not halve in a frame): the marker's own cells are then not decoded as candidates,
+which was most of a box's cost. A smaller marker appearing in a box is found by the next
+full-frame pass, as one appearing anywhere else.
+
 This is a different thing from ``markerservo.roi`` (a second look at small rejected quads
 within one frame). The state is a small dataclass; ``detect`` is synchronous and pure
 given it, so the simulator, the ROS servo and tests drive it alike.
@@ -49,6 +54,8 @@ class RoiConfig:
     ``margin_rel`` x its longest side + ``margin_px`` on every side (the motion not
     predicted, plus the border the threshold window needs). ``max_area``: boxes covering
     more than this fraction of the frame are not worth it; the frame is read whole.
+    ``min_perimeter_rel``: a box reads outlines of at least this fraction of the perimeter
+    of the smallest marker it tracks (0: every outline the detector reads in a frame).
     """
 
     enabled: bool = True
@@ -56,6 +63,7 @@ class RoiConfig:
     margin_rel: float = 0.2
     margin_px: int = 16
     max_area: float = 0.6
+    min_perimeter_rel: float = 0.5
 
     def __post_init__(self) -> None:
         if not (isinstance(self.full_every, int) and self.full_every >= 1):
@@ -66,6 +74,10 @@ class RoiConfig:
             raise MarkerServoError(f"margin_px must be an integer >= 0, got {self.margin_px!r}")
         if not (math.isfinite(self.max_area) and 0 < self.max_area <= 1):
             raise MarkerServoError(f"max_area must be in (0, 1], got {self.max_area!r}")
+        if not (math.isfinite(self.min_perimeter_rel) and 0 <= self.min_perimeter_rel < 1):
+            raise MarkerServoError(
+                f"min_perimeter_rel must be in [0, 1), got {self.min_perimeter_rel!r}"
+            )
 
 
 @dataclass
@@ -95,7 +107,8 @@ def detect_roi(
     regions = plan_regions(state, config, shape, detector.region_guard_px) if shape else None
     found: list[Detection] | None = None
     if regions is not None and shape is not None:
-        found = detector.detect_regions(image, regions, color, camera)
+        floors = region_min_perimeters(state, regions, config.min_perimeter_rel)
+        found = detector.detect_regions(image, regions, color, camera, floors)
         if not _complete(state, found, regions, shape, detector.region_guard_px):
             found = None
         else:
@@ -133,6 +146,20 @@ def plan_regions(
     if area > config.max_area * h * w:
         return None
     return [(b[0], b[1], b[2], b[3]) for b in merged]
+
+
+def region_min_perimeters(state: RoiState, regions: list[Region], rel: float) -> list[float]:
+    """Per box, ``rel`` x the perimeter of the smallest marker of the last frame in it
+    (0 for a box holding none)."""
+    out = [math.inf] * len(regions)
+    for q in state.corners.values():
+        cx, cy = q.mean(axis=0).tolist()
+        k = next((i for i, r in enumerate(regions) if r[0] <= cx < r[2] and r[1] <= cy < r[3]),
+                 None)  # fmt: skip
+        if k is not None:
+            per = float(np.linalg.norm(q - np.roll(q, 1, axis=0), axis=1).sum())
+            out[k] = min(out[k], rel * per)
+    return [0.0 if math.isinf(v) else v for v in out]
 
 
 def _merge(boxes: list[list[int]]) -> list[list[int]]:
