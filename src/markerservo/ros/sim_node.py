@@ -39,6 +39,7 @@ except ImportError as _exc:  # pragma: no cover - only without the ros extra
 from markerservo.messages import Command, GripperAction, Odometry
 from markerservo.pose import rot_z, se3
 from markerservo.ros import convert, entry, params, qos
+from markerservo.ros.stamps import anchor
 from markerservo.ros.throttle import Throttle
 from markerservo.ros.transport import use_large_image_profile
 from markerservo.sim.sensing import profile_for, profile_named
@@ -76,8 +77,11 @@ class SimConfig:
     publish_truth: bool = field(
         default=True, metadata={"help": "ground truth JSON on sim/truth (evaluation only)"}
     )
+    # Frames are stamped at capture, and a servo refuses them past its max_image_age
+    # (0.3 s): lag must not pile up on top of the camera's own latency (<= 0.15 s), so
+    # stamps follow the clock once a step is 1.5 periods (at 30 Hz) late.
     max_lag: float = field(
-        default=0.25, metadata={"help": "stamps are re-anchored when a step is this late (s)"}
+        default=0.05, metadata={"help": "stamps are re-anchored when a step is this late (s)"}
     )
 
     def __post_init__(self) -> None:
@@ -193,8 +197,8 @@ class SimNode(Node):
         else:
             self._warn(f"gripper_command must be 'open' or 'close', got {msg.data!r}")
 
-    def _warn(self, text: str) -> None:
-        out = self.throttle.message(text, text, time.monotonic())
+    def _warn(self, text: str, key: str | None = None) -> None:
+        out = self.throttle.message(key or text, text, time.monotonic())
         if out is not None:
             self.get_logger().warning(out)
 
@@ -218,13 +222,10 @@ class SimNode(Node):
 
     def _step(self) -> None:
         sim = self.world.step(self.current_command())
-        now = self._now_s()
-        if self.t0 is None:
-            self.t0 = now - sim.time
-        lag = now - (self.t0 + sim.time)
-        if lag > self.cfg.max_lag:
-            self.t0 += lag
-            self._warn(f"the simulation runs slower than real time ({lag:.2f} s behind)")
+        self.t0, lag = anchor(self.t0, self._now_s(), sim.time, self.cfg.max_lag)
+        if lag > 0:
+            self._warn(f"the simulation runs slower than real time ({lag:.2f} s behind)",
+                       key="lag")  # fmt: skip
         t0 = self.t0
         if self.publish_images:
             for name, img in sim.images.items():

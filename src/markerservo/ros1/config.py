@@ -55,7 +55,7 @@ class SimConfig:
     base_frame: str = field(default="base_link", metadata={"help": "Odometry child_frame_id"})
     publish_images: bool = field(default=True, metadata={"help": "publish camera images"})
     publish_truth: bool = field(default=True, metadata={"help": "ground truth on sim/truth"})
-    max_lag: float = field(default=0.25, metadata={"help": "re-anchor stamps this late (s)"})
+    max_lag: float = field(default=0.05, metadata={"help": "re-anchor stamps this late (s)"})
 
     def __post_init__(self) -> None:
         if not self.cmd_timeout > 0:

@@ -21,6 +21,7 @@ from typing import Any
 
 from markerservo.errors import MarkerServoError
 from markerservo.messages import Command, GripperAction
+from markerservo.ros.stamps import anchor
 from markerservo.ros.throttle import Throttle
 from markerservo.ros1 import params
 from markerservo.ros1._rospy import require_rospy
@@ -112,8 +113,8 @@ class Ros1SimNode:
             + f" at {1 / self.world.dt:g} Hz"
         )
 
-    def _warn(self, text: str) -> None:
-        out = self.throttle.message(text, text, time.monotonic())
+    def _warn(self, text: str, key: str | None = None) -> None:
+        out = self.throttle.message(key or text, text, time.monotonic())
         if out is not None:
             rospy.logwarn(out)
 
@@ -161,13 +162,10 @@ class Ros1SimNode:
 
     def _step(self) -> None:
         sim = self.world.step(self.current_command())
-        now = rospy.get_time()
-        if self.t0 is None:
-            self.t0 = now - sim.time
-        lag = now - (self.t0 + sim.time)
-        if lag > self.cfg.max_lag:
-            self.t0 += lag
-            self._warn(f"the simulation runs slower than real time ({lag:.2f} s behind)")
+        self.t0, lag = anchor(self.t0, rospy.get_time(), sim.time, self.cfg.max_lag)
+        if lag > 0:
+            self._warn(f"the simulation runs slower than real time ({lag:.2f} s behind)",
+                       key="lag")  # fmt: skip
         t0 = self.t0
         if self.publish_images:
             for name, img in sim.images.items():
