@@ -177,7 +177,9 @@ class _Frames:
     def job(self, step: LoopStep) -> Callable[[], NDArray[np.uint8]] | None:
         """The step's annotated frame as a call that draws it later, on another thread
         (the recorder's video worker): the behaviour's own drawing is made now (its state
-        moves on), the frame is copied (the renderer may reuse it), the rest is immutable."""
+        moves on); the frame is the world's own, never reused or changed after it was
+        delivered (``World.step``), and ``annotate`` draws on a copy; the rest is
+        immutable."""
         if step.image is None or step.percept is None:
             return None
         if self._step is step and self._img is not None:
@@ -188,7 +190,6 @@ class _Frames:
         tid = step.telemetry.get("target_id", math.nan)
         goal = self.behavior.goal()
         base = self.behavior.draw_overlay(step.image)
-        base = base.copy() if base is step.image else base
         # an onboard camera's markers are labelled in base_link (x_R, as e_d is); a fixed
         # camera's by their distance from it
         return partial(

@@ -232,3 +232,15 @@ def test_a_run_video_renders_colour_only_for_the_frames_it_keeps(tmp_path: Path)
     assert len(frames) == r.metrics["video_frames"] == kept > 0
     # colour frames (the scene's floor and walls are not gray), not gray ones made BGR
     assert all(np.abs(f[..., 0].astype(int) - f[..., 2]).mean() > 2.0 for f in frames)
+
+
+def test_the_world_never_reuses_a_delivered_frame() -> None:
+    """The run video draws a frame after later steps (on its thread), without a copy."""
+    fx = {"noise_sigma": 2.0, "exposure": 0.02, "blur_samples": 3, "jpeg_quality": 85}
+    for overrides in (None, {"cameras": {"front": {"effects": fx}}}):
+        world = World.from_scene("chase", seed=0, overrides=overrides)
+        first = world.step(Command(0.1, 0.0, 0.3)).images["front"]
+        kept = first.copy()
+        later = [world.step(Command(0.1, 0.0, 0.3)).images["front"] for _ in range(5)]
+        assert np.array_equal(first, kept)
+        assert not any(np.shares_memory(first, f) for f in later)

@@ -935,6 +935,8 @@ class World:
 
         ``None`` keeps the last command (as a latched cmd_vel); a watchdog belongs to the
         limits layer. Odometry starts at (0, 0, 0) where the robot starts (REP-105 odom).
+        Every frame is a new array the world never touches again (the run video draws
+        it later, on another thread).
         """
         self._version += 1  # a gripper may let go below, and time moves on
         ctrl = self._robots.get(self.controlled)
