@@ -100,6 +100,8 @@ def gil(frames: list[np.ndarray]) -> dict[str, float]:
 
 def runner_pairs(pairs: int, duration: float, profile: str) -> dict[str, Any]:
     walls: dict[bool, list[float]] = {True: [], False: []}
+    main_cpu: dict[bool, list[float]] = {True: [], False: []}  # the loop's thread
+    all_cpu: dict[bool, list[float]] = {True: [], False: []}  # with the video worker
     frames = 0
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(pairs):
@@ -107,10 +109,16 @@ def runner_pairs(pairs: int, duration: float, profile: str) -> dict[str, Any]:
                 cfg = RunConfig(behavior="chase", scene="chase_moving", seed=0, video=video,
                                 out_dir=Path(tmp) / f"run{k}{int(video)}", duration=duration,
                                 settle_s=None, profile=profile)  # fmt: skip
-                t0 = time.perf_counter()
+                t0, c0, p0 = time.perf_counter(), time.thread_time(), time.process_time()
                 r = run(cfg)
                 walls[video].append(time.perf_counter() - t0)
+                main_cpu[video].append(time.thread_time() - c0)
+                all_cpu[video].append(time.process_time() - p0)
                 frames = int(r.metrics["camera_frames"])
+
+    def ratio(d: dict[bool, list[float]]) -> float:
+        return statistics.median(a / b for a, b in zip(d[True], d[False], strict=True))
+
     ratios = [a / b for a, b in zip(walls[True], walls[False], strict=True)]
     cost = [(a - b) / frames * 1e3 for a, b in zip(walls[True], walls[False], strict=True)]
     return {
@@ -118,6 +126,7 @@ def runner_pairs(pairs: int, duration: float, profile: str) -> dict[str, Any]:
         "wall_no_video_s": walls[False], "median_ratio": statistics.median(ratios),
         "ratios": ratios, "video_ms_per_frame_in_loop": statistics.median(cost),
         "no_video_ms_per_frame": statistics.median(walls[False]) / frames * 1e3,
+        "median_ratio_loop_thread_cpu": ratio(main_cpu), "median_ratio_process_cpu": ratio(all_cpu),
     }  # fmt: skip
 
 
@@ -147,7 +156,9 @@ def main() -> None:
         print(f"runner, {profile} sensing, video every {every} camera frame(s):", res)
         per = res["video_ms_per_frame_in_loop"]
         print(f"{profile}, every {every}: median wall ratio video/no video "
-              f"{res['median_ratio']:.3f}; "
+              f"{res['median_ratio']:.3f} (CPU of the loop's thread "
+              f"{res['median_ratio_loop_thread_cpu']:.3f}, of the process "
+              f"{res['median_ratio_process_cpu']:.3f}); "
               f"video costs the loop {per:.2f} ms a camera frame; load average "
               f"{os.getloadavg()}", flush=True)  # fmt: skip
 
