@@ -292,6 +292,9 @@ def test_stamps_and_odometry() -> None:
     o = convert.odometry_from_msg(od)
     assert (o.x, o.y, o.v, o.w, o.stamp) == (1.0, 2.0, 0.1, -0.3, 2.5)
     assert o.theta == pytest.approx(0.4)
+    od.twist.twist.angular.z = math.nan  # a NaN twist never reaches the servo core
+    with pytest.raises(MarkerServoError, match="odometry twist is not finite"):
+        convert.odometry_from_msg(od)
 
 
 def test_marker_array_has_deleteall_cube_and_label() -> None:

@@ -19,12 +19,12 @@ from typing import Any
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from markerservo.camera import CameraModel
 from markerservo.errors import MarkerServoError
 from markerservo.markers import ColorOrder
 from markerservo.messages import Command, Odometry
+from markerservo.ros import fields
 from markerservo.ros._rclpy import missing_ros_error
 
 try:
@@ -341,38 +341,14 @@ def model_to_camera_info(model: CameraModel, header: Any = None) -> CameraInfo:
 
 
 # --- poses ------------------------------------------------------------------------------
-def _check_transform(T: NDArray[Any]) -> Mat:
-    T = np.asarray(T, dtype=np.float64)
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise MarkerServoError(f"a pose must be a finite 4x4 transform, got {T.shape} {T}")
-    return T
-
-
 def pose_to_msg(T: NDArray[Any]) -> Pose:
     """4x4 transform -> geometry_msgs/Pose (quaternion x, y, z, w from scipy)."""
-    T = _check_transform(T)
-    x, y, z, w = Rotation.from_matrix(T[:3, :3]).as_quat()
-    p = Pose()
-    p.position.x, p.position.y, p.position.z = (float(v) for v in T[:3, 3])
-    p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = (
-        float(x),
-        float(y),
-        float(z),
-        float(w),
-    )
-    return p
+    return fields.fill_pose(Pose(), T)
 
 
 def msg_to_pose(pose: Any) -> Mat:
     """geometry_msgs/Pose -> 4x4 transform (the quaternion is normalised; zero is an error)."""
-    q = np.array([pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w])
-    n = float(np.linalg.norm(q))
-    if not (math.isfinite(n) and n > 1e-9):
-        raise MarkerServoError(f"pose orientation is not a valid quaternion: {q.tolist()}")
-    T = np.eye(4)
-    T[:3, :3] = Rotation.from_quat(q / n).as_matrix()
-    T[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
-    return _check_transform(T)
+    return fields.pose_of(pose)
 
 
 def pose_stamped(T: NDArray[Any], header: Any) -> PoseStamped:
@@ -405,34 +381,18 @@ def transform_stamped(T: NDArray[Any], header: Any, child_frame_id: str) -> Tran
 # --- commands and odometry ---------------------------------------------------------------
 def command_to_twist(cmd: Command) -> Twist:
     """Command (base_link, REP-103) -> geometry_msgs/Twist. A non-finite command is refused."""
-    if not cmd.is_finite():
-        raise MarkerServoError(f"refusing to publish a non-finite command {cmd}")
-    t = Twist()
-    t.linear.x, t.linear.y, t.angular.z = float(cmd.v), float(cmd.vy), float(cmd.w)
-    return t
+    return fields.fill_twist(Twist(), cmd)
 
 
 def twist_to_command(msg: Any) -> Command:
     """geometry_msgs/Twist -> Command (linear.x, linear.y, angular.z); NaN is an error."""
-    cmd = Command(float(msg.linear.x), float(msg.linear.y), float(msg.angular.z))
-    if not cmd.is_finite():
-        raise MarkerServoError(f"received a non-finite Twist ({cmd.v}, {cmd.vy}, {cmd.w})")
-    return cmd
+    return fields.command_of(msg)
 
 
 def odometry_from_msg(msg: Any) -> Odometry:
-    """nav_msgs/Odometry -> planar Odometry (yaw from the quaternion, body-frame twist)."""
-    T = msg_to_pose(msg.pose.pose)
-    tw = msg.twist.twist
-    return Odometry(
-        x=float(T[0, 3]),
-        y=float(T[1, 3]),
-        theta=math.atan2(float(T[1, 0]), float(T[0, 0])),
-        v=float(tw.linear.x),
-        vy=float(tw.linear.y),
-        w=float(tw.angular.z),
-        stamp=stamp_to_seconds(msg.header.stamp),
-    )
+    """nav_msgs/Odometry -> planar Odometry (yaw from the quaternion, body-frame twist);
+    a non-finite pose or twist is an error."""
+    return fields.odometry_of(msg, stamp_to_seconds(msg.header.stamp))
 
 
 # --- visualisation ----------------------------------------------------------------------

@@ -39,7 +39,7 @@ except ImportError as _exc:  # pragma: no cover - only without the ros extra
 from markerservo.messages import Command, GripperAction, Odometry
 from markerservo.pose import rot_z, se3
 from markerservo.ros import convert, entry, params, qos
-from markerservo.ros.stamps import anchor
+from markerservo.ros.sim_core import anchor, truth_dict
 from markerservo.ros.throttle import Throttle
 from markerservo.ros.transport import use_large_image_profile
 from markerservo.sim.sensing import profile_for, profile_named
@@ -103,23 +103,6 @@ def odometry_msg(odom: Odometry, header: Any, child_frame_id: str) -> OdometryMs
     msg.twist.twist.linear.y = float(odom.vy)
     msg.twist.twist.angular.z = float(odom.w)
     return msg
-
-
-def truth_dict(world: World, stamp: float) -> dict[str, Any]:
-    """Ground truth as JSON: robot poses, marker poses (world frame), collisions."""
-    tr = world.truth()
-    return {
-        "time": tr.time,
-        "stamp": stamp,
-        "controlled": world.controlled,
-        "robots": {
-            n: {"x": r.x, "y": r.y, "theta": r.theta, "v": r.v, "vy": r.vy, "w": r.w}
-            for n, r in tr.robots.items()
-        },
-        "markers": {str(i): T.tolist() for i, T in tr.marker_poses.items()},
-        "collisions": tr.collisions,
-        "held": tr.held,
-    }
 
 
 class SimNode(Node):

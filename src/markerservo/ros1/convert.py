@@ -16,12 +16,12 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from markerservo.camera import CameraModel
 from markerservo.errors import MarkerServoError
 from markerservo.markers import ColorOrder
 from markerservo.messages import Command, Odometry
+from markerservo.ros import fields
 from markerservo.ros.bags import compressed_to_bgr, image_to_bgr
 from markerservo.ros1._rospy import require_rospy
 
@@ -156,29 +156,11 @@ def model_to_camera_info(model: CameraModel, header: Header | None = None) -> Ca
 # --- poses, commands, odometry ----------------------------------------------------------
 def pose_to_msg(T: NDArray[Any]) -> Pose:
     """4x4 transform -> geometry_msgs/Pose; a non-finite one is refused."""
-    T = np.asarray(T, dtype=np.float64)
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise MarkerServoError(f"a pose must be a finite 4x4 transform, got {T.shape}")
-    x, y, z, w = Rotation.from_matrix(T[:3, :3]).as_quat()
-    p = Pose()
-    p.position.x, p.position.y, p.position.z = (float(v) for v in T[:3, 3])
-    p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = (
-        float(x), float(y), float(z), float(w),
-    )  # fmt: skip
-    return p
+    return fields.fill_pose(Pose(), T)
 
 
 def msg_to_pose(pose: Any) -> Mat:
-    q = np.array([pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w])
-    n = float(np.linalg.norm(q))
-    if not (math.isfinite(n) and n > 1e-9):
-        raise MarkerServoError(f"pose orientation is not a valid quaternion: {q.tolist()}")
-    T = np.eye(4)
-    T[:3, :3] = Rotation.from_quat(q / n).as_matrix()
-    T[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
-    if not np.all(np.isfinite(T)):
-        raise MarkerServoError(f"pose position is not finite: {T[:3, 3].tolist()}")
-    return T
+    return fields.pose_of(pose)
 
 
 def pose_stamped(T: NDArray[Any], header: Header) -> PoseStamped:
@@ -200,32 +182,16 @@ def planar_pose(x: float, y: float, theta: float) -> Mat:
 
 def command_to_twist(cmd: Command) -> Twist:
     """Command (base_link) -> Twist; a non-finite command is refused, never published."""
-    if not cmd.is_finite():
-        raise MarkerServoError(f"refusing to publish a non-finite command {cmd}")
-    t = Twist()
-    t.linear.x, t.linear.y, t.angular.z = float(cmd.v), float(cmd.vy), float(cmd.w)
-    return t
+    return fields.fill_twist(Twist(), cmd)
 
 
 def twist_to_command(msg: Any) -> Command:
-    cmd = Command(float(msg.linear.x), float(msg.linear.y), float(msg.angular.z))
-    if not cmd.is_finite():
-        raise MarkerServoError(f"received a non-finite Twist ({cmd.v}, {cmd.vy}, {cmd.w})")
-    return cmd
+    return fields.command_of(msg)
 
 
 def odometry_from_msg(msg: Any) -> Odometry:
     """nav_msgs/Odometry -> planar Odometry (yaw from the quaternion)."""
-    T = msg_to_pose(msg.pose.pose)
-    tw = msg.twist.twist
-    odom = Odometry(
-        x=float(T[0, 3]), y=float(T[1, 3]), theta=math.atan2(float(T[1, 0]), float(T[0, 0])),
-        v=float(tw.linear.x), vy=float(tw.linear.y), w=float(tw.angular.z),
-        stamp=stamp_to_seconds(msg.header.stamp),
-    )  # fmt: skip
-    if not all(math.isfinite(v) for v in (odom.v, odom.vy, odom.w)):
-        raise MarkerServoError("odometry twist is not finite")
-    return odom
+    return fields.odometry_of(msg, stamp_to_seconds(msg.header.stamp))
 
 
 def odometry_msg(odom: Odometry, header: Header, child_frame_id: str) -> Any:

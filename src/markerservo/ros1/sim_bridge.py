@@ -21,7 +21,7 @@ from typing import Any
 
 from markerservo.errors import MarkerServoError
 from markerservo.messages import Command, GripperAction
-from markerservo.ros.stamps import anchor
+from markerservo.ros.sim_core import anchor, truth_dict
 from markerservo.ros.throttle import Throttle
 from markerservo.ros1 import params
 from markerservo.ros1._rospy import require_rospy
@@ -41,23 +41,6 @@ from markerservo.ros1 import convert  # noqa: E402
 
 NODE_NAME = "markerservo_sim"
 PARAM_POLL_S = 0.2
-
-
-def truth_dict(world: World, stamp: float) -> dict[str, Any]:
-    """Ground truth as JSON, the same fields as the ROS 2 sim node's ``sim/truth``."""
-    tr = world.truth()
-    return {
-        "time": tr.time,
-        "stamp": stamp,
-        "controlled": world.controlled,
-        "robots": {
-            n: {"x": r.x, "y": r.y, "theta": r.theta, "v": r.v, "vy": r.vy, "w": r.w}
-            for n, r in tr.robots.items()
-        },
-        "markers": {str(i): T.tolist() for i, T in tr.marker_poses.items()},
-        "collisions": tr.collisions,
-        "held": tr.held,
-    }
 
 
 class Ros1SimNode:

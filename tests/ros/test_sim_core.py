@@ -1,10 +1,11 @@
-"""Sim stamps (markerservo.ros.stamps): close to the clock however slow the machine."""
+"""The sim node's pure logic (markerservo.ros.sim_core): stamps close to the clock however
+slow the machine."""
 
 from __future__ import annotations
 
 import pytest
 
-from markerservo.ros.stamps import anchor
+from markerservo.ros.sim_core import anchor
 
 
 def test_the_first_step_anchors_the_sim_start_to_the_clock() -> None:
