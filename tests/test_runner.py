@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -122,3 +123,14 @@ def test_backend_reaches_the_runs_detector(
     assert not out.exists()
     assert main(["sim", "chase", "--help"]) == 0
     assert "--backend" in capsys.readouterr().out
+
+
+def test_a_run_reports_the_same_sim_time_with_a_run_directory_or_without(
+    tmp_path: Path,
+) -> None:
+    cfg = RunConfig("chase", "chase", seed=1, duration=3.0, out_dir=None, video=False,
+                    profile="ideal")  # fmt: skip
+    bare = run(cfg).metrics
+    kept = run(replace(cfg, out_dir=tmp_path)).metrics
+    assert bare["sim_time_s"] == kept["sim_time_s"] == pytest.approx(3.0, abs=0.05)
+    assert json.loads((tmp_path / "metrics.json").read_text())["sim_time_s"] == kept["sim_time_s"]

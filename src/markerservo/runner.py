@@ -596,6 +596,9 @@ def _finish(
     settle(world)  # judged where the robot comes to rest
     extra = evaluation.metrics(bhv)
     extra["real_time_factor"] = t_end / max(time.monotonic() - wall0, 1e-9)
+    # the world's time after the closing stop, with a run directory or without (the
+    # recorder's own would end at its last sample, a step earlier)
+    extra["sim_time_s"] = t_end
     extra["sensing"] = {"profile": world.sensing.profile, **world.sensing.drawn}
     extra.update(bhv.run_metrics())
     believed, reason = _verdict(bhv, t_end, config, by)
@@ -609,8 +612,7 @@ def _finish(
             rec.event(t_end, "judge", success=judged.success, behaviour_success=believed,
                       why=judged.why)  # fmt: skip
     if rec is None:
-        metrics = {"behavior": bhv.name, "success": success, "reason": reason,
-                   "sim_time_s": t_end, **extra}  # fmt: skip
+        metrics = {"behavior": bhv.name, "success": success, "reason": reason, **extra}
         return RunResult(metrics, None, interrupted)
     for name, img in bhv.artifacts().items():
         # map.png is the recorder's metric map (the plan, the drive, a scale); the
