@@ -134,3 +134,14 @@ def test_a_run_reports_the_same_sim_time_with_a_run_directory_or_without(
     kept = run(replace(cfg, out_dir=tmp_path)).metrics
     assert bare["sim_time_s"] == kept["sim_time_s"] == pytest.approx(3.0, abs=0.05)
     assert json.loads((tmp_path / "metrics.json").read_text())["sim_time_s"] == kept["sim_time_s"]
+
+
+def test_time_to_goal_is_reported_with_a_run_directory_or_without(tmp_path: Path) -> None:
+    """Sweeps write no run directory: their rows still say when the goal was reached."""
+    cfg = RunConfig("chase", "chase", seed=1, duration=40.0, out_dir=None, video=False,
+                    profile="ideal")  # fmt: skip
+    bare = run(cfg).metrics
+    kept = run(replace(cfg, out_dir=tmp_path)).metrics
+    assert bare["success"] and kept["success"]
+    assert bare["time_to_goal_s"] == kept["time_to_goal_s"]
+    assert 1.0 < bare["time_to_goal_s"] < bare["sim_time_s"]

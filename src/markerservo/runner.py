@@ -543,7 +543,8 @@ def run(
     if config.record is not None:
         loop.observers.append(_Mcap(config.record, world, camera))
     rec = _recorder(config, world, bhv, loop.limiter.limits) if config.out_dir is not None else None
-    evaluation = RunEvaluation(world, camera, watch_view=bhv.goal().kind == "stop_in_view")
+    evaluation = RunEvaluation(world, camera, watch_view=bhv.goal().kind == "stop_in_view",
+                               goal_states=bhv.contract.goal_states)  # fmt: skip
     if rec is not None:
         loop.observers.append(_Recording(rec, world, frames, config.video, evaluation, camera))
     loop.observers.append(evaluation)
@@ -606,6 +607,8 @@ def _finish(
     # success is what truly happened; the behaviour's own belief is kept beside it
     success = believed if judged.success is None else judged.success
     extra.update(behaviour_success=believed, judge=judged.why)
+    # as the recorder counts it: the first step in a goal state, for a successful run
+    extra["time_to_goal_s"] = evaluation.goal_reached_s if success else None
     if judged.success is not None and judged.success != believed and not interrupted:
         reason = f"{judged.why} (the behaviour reported {'success' if believed else 'failure'}: {reason})"
         if rec is not None:

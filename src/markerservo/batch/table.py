@@ -33,7 +33,7 @@ ERROR_COLUMNS = (
     "true_final_distance_error_m", "true_final_heading_error_deg", "true_final_bearing_deg",
     "true_release_distance_m", "final_position_error_m", "final_heading_error_deg",
 )  # fmt: skip
-STAT_COLUMNS = (*ERROR_COLUMNS, "sim_time_s")
+STAT_COLUMNS = (*ERROR_COLUMNS, "time_to_goal_s", "sim_time_s")
 LABELS = {
     "true_final_distance_error_m": "true distance error (m)",
     "true_final_heading_error_deg": "true heading error (deg)",
@@ -41,6 +41,7 @@ LABELS = {
     "true_release_distance_m": "box to the Thymio (m)",
     "final_position_error_m": "true position error (m)",
     "final_heading_error_deg": "true heading error (deg)",
+    "time_to_goal_s": "time to goal (s)",
     "sim_time_s": "simulated time (s)",
 }
 _LEAD = ("index", "behaviour", "scene", "seed", "profile")
@@ -202,7 +203,8 @@ def spread(values: Sequence[Any]) -> dict[str, float | int]:
 
 
 def stat_columns(rows: Sequence[Mapping[str, Any]]) -> list[str]:
-    """The error columns (and sim time) that have a value in some row."""
+    """The error columns (and the time to goal, the sim time) that have a value in some
+    row."""
     return [c for c in STAT_COLUMNS if any(_finite(r.get(c)) for r in rows)]
 
 

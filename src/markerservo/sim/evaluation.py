@@ -18,6 +18,7 @@ what the behaviour saw.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -137,9 +138,16 @@ class RunEvaluation:
 
     wants_frames = False
 
-    def __init__(self, world: World, camera: str | None = None, watch_view: bool = True) -> None:
+    def __init__(
+        self, world: World, camera: str | None = None, watch_view: bool = True,
+        goal_states: Iterable[str] = (),
+    ) -> None:  # fmt: skip
         self.world = world
         self.camera = camera or world.primary_camera
+        # when the behaviour first reached one of its goal states (the run's time to goal,
+        # as the recorder has it, also for runs that write no directory: sweeps)
+        self.goal_states = frozenset(goal_states)
+        self.goal_reached_s: float | None = None
         # whether to track stand-stills with no marker in view, every step (~0.3 ms: ray
         # tests): only a stop_in_view goal is judged on it
         self.watch_view = watch_view
@@ -178,6 +186,8 @@ class RunEvaluation:
         return seen
 
     def on_step(self, step: LoopStep) -> None:
+        if self.goal_reached_s is None and step.state in self.goal_states:
+            self.goal_reached_s = step.t
         if step.image is not None:
             self.frames += 1
             self.detected += step.target_seen
