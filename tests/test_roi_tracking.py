@@ -160,6 +160,9 @@ def test_a_box_reads_outlines_down_to_half_of_its_smallest_marker() -> None:
     floors = region_min_perimeters(st, boxes, 0.5)
     assert sorted(floors) == [20.0, 80.0]
     assert region_min_perimeters(RoiState(), boxes, 0.5) == [0.0, 0.0]
+    with pytest.raises(MarkerServoError, match="one minimum perimeter per region"):
+        Detector("DICT_5X5_250").detect_regions(np.zeros((480, 640), np.uint8), boxes,
+                                                "gray", None, [20.0])  # fmt: skip
 
 
 def test_a_close_markers_box_skips_its_cells_and_keeps_its_corners() -> None:

@@ -343,7 +343,7 @@ class Detector:
             params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_NONE
         self._cv = _OpenCVReader(self._cv_names, params) if self._cv_names else None
         self._params = params
-        self._cv_regions: dict[tuple[int, int, int], _OpenCVReader] = {}  # by sizes, floor
+        self._cv_regions: dict[tuple[int, int, int], _OpenCVReader] = {}  # sizes, level
         # A crop holds one candidate at ~45 % of its width: contours much smaller than that
         # are not worth decoding (OpenCV's rate is perimeter / the image's longer side).
         crop_params = _copy_parameters(self._refine_params)  # upsampled: OpenCV's own sub-pixel
@@ -416,8 +416,8 @@ class Detector:
             if crop.shape[0] < 8 or crop.shape[1] < 8:
                 continue
             shift = np.array([x0, y0], dtype=np.float64)
-            floor = 0.0 if min_perimeter_px is None else float(min_perimeter_px[k])
-            a, b = self._find(crop, full_dim, floor)
+            shortest = 0.0 if min_perimeter_px is None else float(min_perimeter_px[k])
+            a, b = self._find(crop, full_dim, shortest)
             first += [(n, i, q + shift) for n, i, q in a]
             more += [(n, i, q + shift) for n, i, q in b]
         return self._finish(gray, self._subpixel(gray, first) + more, camera)
@@ -479,10 +479,10 @@ class Detector:
         keep the whole image's limits in pixels (a crop must not accept smaller quads),
         the lower one raised to ``min_perimeter_px`` (rounded down to a quarter octave:
         a few readers serve every size)."""
-        floor = 0
+        level = 0  # the raised limit in quarter octaves (0: the whole image's own)
         if min_perimeter_px > self._params.minMarkerPerimeterRate * full_dim:
-            floor = math.floor(4.0 * math.log2(min_perimeter_px))
-        key = (full_dim, max(crop.shape[:2]), floor)
+            level = math.floor(4.0 * math.log2(min_perimeter_px))
+        key = (full_dim, max(crop.shape[:2]), level)
         reader = self._cv_regions.get(key)
         if reader is None:
             if len(self._cv_regions) > 256:  # crop sizes vary: bound the cache
@@ -490,8 +490,8 @@ class Detector:
             p = _copy_parameters(self._params)
             scale = full_dim / key[1]
             p.minMarkerPerimeterRate = self._params.minMarkerPerimeterRate * scale
-            if floor:
-                p.minMarkerPerimeterRate = max(p.minMarkerPerimeterRate, 2.0 ** (floor / 4.0) / key[1])
+            if level:
+                p.minMarkerPerimeterRate = max(p.minMarkerPerimeterRate, 2.0 ** (level / 4.0) / key[1])
             p.maxMarkerPerimeterRate = self._params.maxMarkerPerimeterRate * scale
             reader = self._cv_regions[key] = _OpenCVReader(self._cv_names, p)
         return reader

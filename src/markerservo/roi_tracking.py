@@ -132,7 +132,7 @@ def plan_regions(
     boxes: list[list[int]] = []
     for key, q in state.corners.items():
         pts = np.vstack([q, q + state.motion.get(key, np.zeros(2))])
-        side = float(np.linalg.norm(q - np.roll(q, 1, axis=0), axis=1).max())
+        side = float(_sides(q).max())
         m = config.margin_rel * side + max(config.margin_px, guard_px)
         x0, y0 = pts.min(axis=0) - m
         x1, y1 = pts.max(axis=0) + m
@@ -157,9 +157,14 @@ def region_min_perimeters(state: RoiState, regions: list[Region], rel: float) ->
         k = next((i for i, r in enumerate(regions) if r[0] <= cx < r[2] and r[1] <= cy < r[3]),
                  None)  # fmt: skip
         if k is not None:
-            per = float(np.linalg.norm(q - np.roll(q, 1, axis=0), axis=1).sum())
+            per = float(_sides(q).sum())
             out[k] = min(out[k], rel * per)
     return [0.0 if math.isinf(v) else v for v in out]
+
+
+def _sides(q: FloatArray) -> FloatArray:
+    """The four side lengths of a marker's corners (4, 2)."""
+    return np.asarray(np.linalg.norm(q - np.roll(q, 1, axis=0), axis=1), dtype=np.float64)
 
 
 def _merge(boxes: list[list[int]]) -> list[list[int]]:

@@ -226,8 +226,9 @@ class _Recording:
         self.gripper: str | None = None  # the last request sent: it holds until the next
         self.marker: int | None = None  # the goal's last named marker, kept while it is lost
         self.camera_frames = 0
-        # 1: the world renders only the frames to keep in colour; else keep every n-th
-        self.color_stride = 1 if world.cameras[camera].color_every > 1 else VIDEO_EVERY
+        # the world renders in colour just the frames the video keeps (``World.set_color``
+        # with ``every``), unless something else shows every frame
+        self.colour_marks_kept = world.cameras[camera].color_every > 1
 
     def on_step(self, step: LoopStep) -> None:
         for tr in step.events:
@@ -245,12 +246,11 @@ class _Recording:
             tracks=tracks_of(self.world, truth),
         )  # fmt: skip
         if self.wants_frames and step.image is not None:
-            # every VIDEO_EVERY-th frame; when the world renders only those in colour
-            # (``World.set_color(every=...)``), the colour ones, whatever was delivered
-            if self.color_stride == 1 and step.image.ndim != 3:
-                return
-            keep = self.camera_frames % self.color_stride == 0
-            self.camera_frames += 1
+            if self.colour_marks_kept:
+                keep = step.image.ndim == 3
+            else:  # every VIDEO_EVERY-th frame
+                keep = self.camera_frames % VIDEO_EVERY == 0
+                self.camera_frames += 1
             job = self.frames.job(step) if keep else None
             if job is not None:  # drawn and encoded on the recorder's video thread
                 self.rec.frame_later(step.t, job, (step.image.shape[1], step.image.shape[0]))
