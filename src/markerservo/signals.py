@@ -8,6 +8,12 @@ it knows which command runs; a simulator run keeps them held until its run direc
 exists and its first step is done (``runner``), so an interrupt at any instant leaves a
 complete run directory; ``held()`` holds them again around each step and the report.
 Only the main thread can take signals; elsewhere these functions do nothing.
+
+A mask is per thread, and the kernel hands a process's signal to any thread that does not
+block it: a thread started while the signals were free (a process pool's manager thread,
+a library's) takes it, and Python then runs the handler in the main thread, held or not.
+So the handlers hold too: while the main thread holds the signals, a signal that reaches
+them anyway is kept and raised when the hold ends, as the kernel would have done.
 """
 
 from __future__ import annotations
@@ -26,17 +32,46 @@ def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-def _interrupt(signum: int, _frame: object) -> None:
+class _Kept:
+    """The first signal a handler kept while the main thread held the signals (only the
+    main thread, which runs every Python handler, touches it)."""
+
+    signum: int | None = None
+
+
+def _holding() -> bool:
+    """The main thread's mask holds the signals now (the state ``take``, ``release`` and
+    ``held`` set)."""
+    return signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, ())
+
+
+def _raise(signum: int) -> None:
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
     raise Interrupted(signal.Signals(signum).name)
+
+
+def _handler(signum: int, _frame: object) -> None:
+    if _holding():  # another thread took it: keep it for the end of the hold
+        if _Kept.signum is None:  # one interrupt ends the command; the first one says why
+            _Kept.signum = signum
+        return
+    _raise(signum)
+
+
+def _deliver() -> None:
+    """Raise a signal a handler kept, once the signals are no longer held."""
+    if _Kept.signum is not None and not _holding():
+        signum, _Kept.signum = _Kept.signum, None
+        _raise(signum)
 
 
 def install() -> None:
     """SIGINT raises KeyboardInterrupt, SIGTERM and SIGHUP raise ``Interrupted``."""
     if not _main_thread():
         return
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    for sig in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, _interrupt)
+    for sig in HELD:
+        signal.signal(sig, _handler)
 
 
 def take() -> None:
@@ -50,6 +85,7 @@ def release() -> None:
     """Deliver a held signal now (it raises here) and any later one when it comes."""
     if _main_thread():
         signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)
+        _deliver()
 
 
 @contextmanager
@@ -64,3 +100,4 @@ def held() -> Iterator[None]:
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        _deliver()
