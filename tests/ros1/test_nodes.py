@@ -50,7 +50,7 @@ def test_bad_input_is_one_warning_each_and_never_a_nan_or_stale_command(tmp_path
                 "bad_encoding": "unsupported image encoding 'yuv422_weird'",
                 "truncated": "image data is 460800 bytes for step 1920",
                 "short_step": "step 10 x height 480",
-                "nan_info": "ignoring CameraInfo: CameraInfo K is all zeros or not finite",
+                "nan_info": "ignoring CameraInfo: CameraInfo K contains NaN or inf",
                 "nan_odom": "ignoring odometry: odometry twist is not finite",
             }
             # each cause three times, then until the servo has said so (rospy's queue of 1

@@ -242,101 +242,21 @@ def numpy_to_compressed(
 
 
 # --- camera info ------------------------------------------------------------------------
-def _check_matrix(M: Mat, label: str) -> None:
-    if not np.all(np.isfinite(M)):
-        raise MarkerServoError(
-            f"CameraInfo {label} contains NaN or inf: {M.round(3).tolist()}; "
-            "the camera driver publishes a broken calibration"
-        )
-    if not np.any(M):
-        raise MarkerServoError(
-            f"CameraInfo {label} is all zeros: the camera is not calibrated. Calibrate it "
-            "(ros2 run camera_calibration cameracalibrator, or `markerservo camera calibrate`) "
-            "or give the node a camera_file parameter"
-        )
-
-
 def camera_info_to_model(msg: Any, use_rectified: bool = False) -> CameraModel:
-    """sensor_msgs/CameraInfo -> CameraModel.
-
-    Raw input (``use_rectified=False``): K with D and ``distortion_model`` (plumb_bob,
-    rational_polynomial -> 8-coefficient plumb_bob, equidistant -> fisheye). Rectified input
-    (``image_rect``): P[:3,:3] with zero distortion. Binning and ROI are applied as
-    image_geometry does (principal point shifted by the ROI offset, then all divided by the
-    binning). An all-zero or NaN K (or P) raises MarkerServoError.
-    """
-    if use_rectified:
-        P = np.asarray(msg.p, dtype=np.float64).reshape(3, 4)
-        _check_matrix(P, "P (rectified projection)")
-        K = P[:, :3].copy()
-        dist = np.zeros(5)
-        model = "plumb_bob"
-    else:
-        K = np.asarray(msg.k, dtype=np.float64).reshape(3, 3)
-        _check_matrix(K, "K")
-        d = np.asarray(msg.d, dtype=np.float64).reshape(-1)
-        dm = str(msg.distortion_model).strip().lower()
-        if dm in ("plumb_bob", "") or (dm == "rational_polynomial" and d.size <= 5):
-            model, n = "plumb_bob", 5
-        elif dm == "rational_polynomial":
-            model, n = "plumb_bob", 8
-        elif dm in ("equidistant", "fisheye"):
-            model, n = "fisheye", 4
-        else:
-            raise MarkerServoError(
-                f"unsupported CameraInfo distortion_model {msg.distortion_model!r}; "
-                "use plumb_bob, rational_polynomial or equidistant, or set use_rectified "
-                "on a rectified image"
-            )
-        if d.size > n and np.any(d[n:]):
-            raise MarkerServoError(
-                f"{dm or 'plumb_bob'} takes {n} coefficients but D has {d.size} "
-                f"with non-zero extras {d[n:].tolist()}"
-            )
-        dist = np.zeros(n)
-        dist[: min(n, d.size)] = d[:n]
-    width, height = int(msg.width), int(msg.height)
-    bx, by = max(1, int(msg.binning_x)), max(1, int(msg.binning_y))
-    roi = msg.roi
-    if int(roi.width) > 0 and int(roi.height) > 0 and (roi.width, roi.height) != (width, height):
-        K[0, 2] -= float(roi.x_offset)
-        K[1, 2] -= float(roi.y_offset)
-        width, height = int(roi.width), int(roi.height)
-    if bx > 1 or by > 1:
-        K[0, :] /= bx
-        K[1, :] /= by
-        width, height = width // bx, height // by
-    return CameraModel(
-        K=K,
-        dist=dist,
-        width=width or None,
-        height=height or None,
-        model=model,  # type: ignore[arg-type]
-        name=str(msg.header.frame_id),
-    )
+    """sensor_msgs/CameraInfo -> CameraModel (``fields.camera_model_of``: distortion models,
+    rectified input, binning and ROI as image_geometry applies them)."""
+    return fields.camera_model_of(
+        msg, msg.k, msg.d, msg.p, use_rectified,
+        calibrate="ros2 run camera_calibration cameracalibrator",
+    )  # fmt: skip
 
 
 def model_to_camera_info(model: CameraModel, header: Any = None) -> CameraInfo:
     """CameraModel -> sensor_msgs/CameraInfo (R = I, P = [K | 0], as a monocular camera)."""
-    msg = CameraInfo()
+    msg, m = fields.fill_camera_info(CameraInfo(), model)
     if header is not None:
         msg.header = header
-    msg.width = int(model.width or 0)
-    msg.height = int(model.height or 0)
-    if model.model == "fisheye":
-        msg.distortion_model = "equidistant"
-        d = model.dist
-    elif model.dist.size == 8:
-        msg.distortion_model = "rational_polynomial"
-        d = model.dist
-    else:
-        msg.distortion_model = "plumb_bob"
-        d = np.zeros(5)
-        d[: model.dist.size] = model.dist
-    msg.d = [float(x) for x in d]
-    msg.k = model.K.reshape(-1).astype(np.float64)
-    msg.r = np.eye(3).reshape(-1)
-    msg.p = np.hstack([model.K, np.zeros((3, 1))]).reshape(-1)
+    msg.k, msg.d, msg.r, msg.p = m["K"], m["D"], m["R"], m["P"]
     return msg
 
 

@@ -1,6 +1,8 @@
 """Message fields both ROS generations share, duck-typed: ROS 1's ``geometry_msgs/Pose``,
 ``Twist`` and ``nav_msgs/Odometry`` have the fields ROS 2's have, so one function reads or
-fills either. No message package is imported here (the two generations' packages have the
+fills either. ``sensor_msgs/CameraInfo`` differs only in the matrices' case (ROS 1's K, D,
+R, P are ROS 2's k, d, r, p): its functions take or give the matrices, the rest is read
+from the message. No message package is imported here (the two generations' packages have the
 same names and cannot both be imported); ``ros.convert`` and ``ros1.convert`` build the
 messages and hand them over.
 """
@@ -14,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from markerservo.camera import CameraModel
 from markerservo.errors import MarkerServoError
 from markerservo.messages import Command, Odometry
 
@@ -84,3 +87,101 @@ def odometry_of(msg: Any, stamp: float) -> Odometry:
             f"odometry twist is not finite: ({odom.v}, {odom.vy}, {odom.w})"
         )
     return odom
+
+
+# --- camera info ------------------------------------------------------------------------
+def _check_matrix(M: Mat, label: str, calibrate: str) -> None:
+    if not np.all(np.isfinite(M)):
+        raise MarkerServoError(
+            f"CameraInfo {label} contains NaN or inf: {M.round(3).tolist()}; "
+            "the camera driver publishes a broken calibration"
+        )
+    if not np.any(M):
+        raise MarkerServoError(
+            f"CameraInfo {label} is all zeros: the camera is not calibrated. Calibrate it "
+            f"({calibrate}, or `markerservo camera calibrate`) "
+            "or give the node a camera_file parameter"
+        )
+
+
+def camera_model_of(
+    info: Any, K: Any, D: Any, P: Any, use_rectified: bool = False,
+    calibrate: str = "the camera_calibration package's cameracalibrator",
+) -> CameraModel:  # fmt: skip
+    """sensor_msgs/CameraInfo -> CameraModel, given its matrices ``K``, ``D``, ``P``.
+
+    Raw input (``use_rectified=False``): K with D and ``distortion_model`` (plumb_bob,
+    rational_polynomial -> 8-coefficient plumb_bob, equidistant -> fisheye). Rectified input
+    (``image_rect``): P[:3,:3] with zero distortion. Binning and ROI are applied as
+    image_geometry does (principal point shifted by the ROI offset, then all divided by the
+    binning). An all-zero or non-finite K (or P), or a non-finite D, raises
+    MarkerServoError; ``calibrate`` names the tool that would calibrate the camera.
+    """
+    if use_rectified:
+        Pm = np.asarray(P, dtype=np.float64).reshape(3, 4)
+        _check_matrix(Pm, "P (rectified projection)", calibrate)
+        K = Pm[:, :3].copy()
+        dist = np.zeros(5)
+        model = "plumb_bob"
+    else:
+        K = np.asarray(K, dtype=np.float64).reshape(3, 3).copy()
+        _check_matrix(K, "K", calibrate)
+        d = np.asarray(D, dtype=np.float64).reshape(-1)
+        if not np.all(np.isfinite(d)):
+            raise MarkerServoError(f"CameraInfo D is not finite: {d.tolist()}")
+        dm = str(info.distortion_model).strip().lower()
+        if dm in ("plumb_bob", "") or (dm == "rational_polynomial" and d.size <= 5):
+            model, n = "plumb_bob", 5
+        elif dm == "rational_polynomial":
+            model, n = "plumb_bob", 8
+        elif dm in ("equidistant", "fisheye"):
+            model, n = "fisheye", 4
+        else:
+            raise MarkerServoError(
+                f"unsupported CameraInfo distortion_model {info.distortion_model!r}; "
+                "use plumb_bob, rational_polynomial or equidistant, or set use_rectified "
+                "on a rectified image"
+            )
+        if d.size > n and np.any(d[n:]):
+            raise MarkerServoError(
+                f"{dm or 'plumb_bob'} takes {n} coefficients but D has {d.size} "
+                f"with non-zero extras {d[n:].tolist()}"
+            )
+        dist = np.zeros(n)
+        dist[: min(n, d.size)] = d[:n]
+    width, height = int(info.width), int(info.height)
+    bx, by = max(1, int(info.binning_x)), max(1, int(info.binning_y))
+    roi = info.roi
+    if int(roi.width) > 0 and int(roi.height) > 0 and (roi.width, roi.height) != (width, height):
+        K[0, 2] -= float(roi.x_offset)
+        K[1, 2] -= float(roi.y_offset)
+        width, height = int(roi.width), int(roi.height)
+    if bx > 1 or by > 1:
+        K[0, :] /= bx
+        K[1, :] /= by
+        width, height = width // bx, height // by
+    return CameraModel(
+        K=K, dist=dist, width=width or None, height=height or None,
+        model=model,  # type: ignore[arg-type]
+        name=str(info.header.frame_id),
+    )  # fmt: skip
+
+
+def fill_camera_info(info: M, model: CameraModel) -> tuple[M, dict[str, list[float]]]:
+    """``info``'s size and distortion model set from ``model``, and its matrices to set
+    (keys K, D, R, P; R = I and P = [K | 0], as a monocular camera): the caller writes them
+    in its generation's case."""
+    msg: Any = info
+    msg.width, msg.height = int(model.width or 0), int(model.height or 0)
+    if model.model == "fisheye":
+        msg.distortion_model, d = "equidistant", model.dist
+    elif model.dist.size == 8:
+        msg.distortion_model, d = "rational_polynomial", model.dist
+    else:
+        msg.distortion_model, d = "plumb_bob", np.pad(model.dist, (0, 5 - model.dist.size))
+    return info, {
+        "K": [float(x) for x in model.K.reshape(-1)],
+        "D": [float(x) for x in d],
+        "R": [float(x) for x in np.eye(3).reshape(-1)],
+        "P": [float(x) for x in np.hstack([model.K, np.zeros((3, 1))]).reshape(-1)],
+    }

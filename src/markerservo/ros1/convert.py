@@ -81,75 +81,21 @@ def numpy_to_image(img: NDArray[Any], header: Header | None = None) -> Image:
 
 
 # --- calibration ------------------------------------------------------------------------
-def _finite_nonzero(M: Mat, label: str) -> None:
-    if not np.all(np.isfinite(M)) or not np.any(M):
-        raise MarkerServoError(
-            f"CameraInfo {label} is all zeros or not finite: the camera is not calibrated; "
-            "calibrate it or give the node a camera_file parameter"
-        )
-
-
 def camera_info_to_model(msg: Any, use_rectified: bool = False) -> CameraModel:
-    """sensor_msgs/CameraInfo (ROS 1: K, D, P) -> CameraModel; binning and ROI as
-    image_geometry applies them, as ``markerservo.ros.convert`` does for ROS 2."""
-    if use_rectified:
-        P = np.asarray(msg.P, dtype=np.float64).reshape(3, 4)
-        _finite_nonzero(P, "P")
-        K, dist, model = P[:, :3].copy(), np.zeros(5), "plumb_bob"
-    else:
-        K = np.asarray(msg.K, dtype=np.float64).reshape(3, 3)
-        _finite_nonzero(K, "K")
-        d = np.asarray(msg.D, dtype=np.float64).reshape(-1)
-        dm = str(msg.distortion_model).strip().lower()
-        if dm in ("plumb_bob", "") or (dm == "rational_polynomial" and d.size <= 5):
-            model, n = "plumb_bob", 5
-        elif dm == "rational_polynomial":
-            model, n = "plumb_bob", 8
-        elif dm in ("equidistant", "fisheye"):
-            model, n = "fisheye", 4
-        else:
-            raise MarkerServoError(
-                f"unsupported CameraInfo distortion_model {msg.distortion_model!r}; use "
-                "plumb_bob, rational_polynomial or equidistant"
-            )
-        if not np.all(np.isfinite(d)):
-            raise MarkerServoError(f"CameraInfo D is not finite: {d.tolist()}")
-        dist = np.zeros(n)
-        dist[: min(n, d.size)] = d[:n]
-    width, height = int(msg.width), int(msg.height)
-    roi = msg.roi
-    if int(roi.width) > 0 and int(roi.height) > 0 and (roi.width, roi.height) != (width, height):
-        K[0, 2] -= float(roi.x_offset)
-        K[1, 2] -= float(roi.y_offset)
-        width, height = int(roi.width), int(roi.height)
-    bx, by = max(1, int(msg.binning_x)), max(1, int(msg.binning_y))
-    if bx > 1 or by > 1:
-        K[0, :] /= bx
-        K[1, :] /= by
-        width, height = width // bx, height // by
-    return CameraModel(
-        K=K, dist=dist, width=width or None, height=height or None,
-        model=model,  # type: ignore[arg-type]
-        name=str(msg.header.frame_id),
+    """sensor_msgs/CameraInfo (ROS 1: K, D, P) -> CameraModel, as ``ros.convert`` reads ROS
+    2's (``fields.camera_model_of``)."""
+    return fields.camera_model_of(
+        msg, msg.K, msg.D, msg.P, use_rectified,
+        calibrate="rosrun camera_calibration cameracalibrator.py",
     )  # fmt: skip
 
 
 def model_to_camera_info(model: CameraModel, header: Header | None = None) -> CameraInfo:
     """CameraModel -> sensor_msgs/CameraInfo (R = I, P = [K | 0], a monocular camera)."""
-    msg = CameraInfo()
+    msg, m = fields.fill_camera_info(CameraInfo(), model)
     if header is not None:
         msg.header = header
-    msg.width, msg.height = int(model.width or 0), int(model.height or 0)
-    if model.model == "fisheye":
-        msg.distortion_model, d = "equidistant", model.dist
-    elif model.dist.size == 8:
-        msg.distortion_model, d = "rational_polynomial", model.dist
-    else:
-        msg.distortion_model, d = "plumb_bob", np.pad(model.dist, (0, 5 - model.dist.size))
-    msg.D = [float(x) for x in d]
-    msg.K = [float(x) for x in model.K.reshape(-1)]
-    msg.R = [float(x) for x in np.eye(3).reshape(-1)]
-    msg.P = [float(x) for x in np.hstack([model.K, np.zeros((3, 1))]).reshape(-1)]
+    msg.K, msg.D, msg.R, msg.P = m["K"], m["D"], m["R"], m["P"]
     return msg
 
 
