@@ -30,3 +30,27 @@ def test_a_slow_machine_never_lets_the_lag_pile_up() -> None:
         worst = max(worst, now - (t0 + k / 30.0))
     assert worst <= 0.05
     assert caught >= 50  # the lag of 300 steps (~4.3 s) was absorbed in small steps
+
+
+def test_a_step_stamps_frames_at_capture_and_odometry_at_its_end() -> None:
+    from markerservo.messages import Command
+    from markerservo.ros.sim_core import sim_step
+    from markerservo.sim.world import World
+
+    world = World.from_scene("chase", seed=0, profile=None)
+    clock = iter([50.0, 50.2, 50.3])
+    out = sim_step(world, Command(0.1, 0.0, 0.0), None, lambda: next(clock), 0.05)
+    t0 = out.t0
+    assert t0 == pytest.approx(50.0 - world.time)
+    assert out.warning is None and out.truth is None
+    assert out.images and all(s <= out.odom_stamp for _, _, s in out.images)
+    assert out.odom_stamp == pytest.approx(50.0)
+    # the next step ends 0.2 s of clock after the first one but only a step later in sim
+    # time: it is re-anchored and says so; the truth is JSON when asked for
+    out = sim_step(world, Command(0.1, 0.0, 0.0), t0, lambda: next(clock), 0.05, truth=True)
+    assert out.t0 > t0 and out.warning is not None and "behind" in out.warning
+    assert out.odom_stamp == pytest.approx(50.2)
+    assert out.truth is not None and '"controlled"' in out.truth
+    # no images when the node publishes none
+    out = sim_step(world, Command.stop(), out.t0, lambda: next(clock), 0.05, images=False)
+    assert out.images == []

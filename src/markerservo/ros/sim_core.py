@@ -1,14 +1,36 @@
-"""The sim node's logic without ROS: stamps of a simulator paced by a wall timer (ROS
-time = ``t0 + sim time``) and the ground truth it publishes on ``sim/truth``.
+"""The sim node's logic without ROS: one step of a simulator paced by a wall timer, the
+stamps of what it publishes (ROS time = ``t0 + sim time``) and the ground truth it
+publishes on ``sim/truth``.
 
 Pure, so the ROS 2 and ROS 1 sim nodes share it and tests need no middleware.
 """
 
 from __future__ import annotations
 
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
+from markerservo.messages import Command, Odometry
 from markerservo.sim.world import World
+
+
+@dataclass(frozen=True)
+class Outputs:
+    """What one sim step publishes, stamped in ROS time: each camera's BGR frame, the
+    odometry, the truth as JSON (None unless asked for); ``t0`` for the next step and a
+    warning when the step was late."""
+
+    t0: float
+    images: list[tuple[str, NDArray[np.uint8], float]]  # camera, frame, stamp
+    odometry: Odometry
+    odom_stamp: float
+    truth: str | None
+    warning: str | None
 
 
 def anchor(t0: float | None, now: float, sim_time: float, max_lag: float) -> tuple[float, float]:
@@ -44,3 +66,24 @@ def truth_dict(world: World, stamp: float) -> dict[str, Any]:
         "collisions": tr.collisions,
         "held": tr.held,
     }
+
+
+def sim_step(
+    world: World, command: Command, t0: float | None, clock: Callable[[], float],
+    max_lag: float, images: bool = True, truth: bool = False,
+) -> Outputs:  # fmt: skip
+    """Step ``world`` under ``command`` and stamp what it delivered: ``t0`` re-anchored by
+    ``anchor`` with the clock read after the step; frames at their capture stamps, the
+    odometry and the truth at the step's end."""
+    sim = world.step(command)
+    t0, lag = anchor(t0, clock(), sim.time, max_lag)
+    return Outputs(
+        t0=t0,
+        images=[(n, img, t0 + sim.stamps[n]) for n, img in sim.images.items()] if images else [],
+        odometry=sim.odometry,
+        odom_stamp=t0 + sim.time,
+        truth=json.dumps(truth_dict(world, t0 + sim.time)) if truth else None,
+        warning=f"the simulation runs slower than real time ({lag:.2f} s behind)"
+        if lag > 0
+        else None,
+    )

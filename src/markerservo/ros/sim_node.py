@@ -15,7 +15,6 @@ and the servo's image-age check means what it says.
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -39,7 +38,7 @@ except ImportError as _exc:  # pragma: no cover - only without the ros extra
 from markerservo.messages import Command, GripperAction, Odometry
 from markerservo.pose import rot_z, se3
 from markerservo.ros import convert, entry, params, qos
-from markerservo.ros.sim_core import anchor, truth_dict
+from markerservo.ros.sim_core import sim_step
 from markerservo.ros.throttle import Throttle
 from markerservo.ros.transport import use_large_image_profile
 from markerservo.sim.sensing import profile_for, profile_named
@@ -204,23 +203,21 @@ class SimNode(Node):
             self._warn(f"sim step failed: {type(exc).__name__}: {exc}")
 
     def _step(self) -> None:
-        sim = self.world.step(self.current_command())
-        self.t0, lag = anchor(self.t0, self._now_s(), sim.time, self.cfg.max_lag)
-        if lag > 0:
-            self._warn(f"the simulation runs slower than real time ({lag:.2f} s behind)",
-                       key="lag")  # fmt: skip
-        t0 = self.t0
-        if self.publish_images:
-            for name, img in sim.images.items():
-                header = convert.make_header(f"{name}_optical_frame", t0 + sim.stamps[name])
-                info = self.info_msgs[name]
-                info.header = header
-                self.pub_image[name].publish(convert.numpy_to_image(img, "bgr8", header))
-                self.pub_info[name].publish(info)
-        odom_header = convert.make_header(self.cfg.odom_frame, t0 + sim.time)
-        self.pub_odom.publish(odometry_msg(sim.odometry, odom_header, self.cfg.base_frame))
-        if self.cfg.publish_truth:
-            self.pub_truth.publish(String(data=json.dumps(truth_dict(self.world, t0 + sim.time))))
+        out = sim_step(self.world, self.current_command(), self.t0, self._now_s, self.cfg.max_lag,
+                       self.publish_images, self.cfg.publish_truth)  # fmt: skip
+        self.t0 = out.t0
+        if out.warning:
+            self._warn(out.warning, key="lag")
+        for name, img, stamp in out.images:
+            header = convert.make_header(f"{name}_optical_frame", stamp)
+            info = self.info_msgs[name]
+            info.header = header
+            self.pub_image[name].publish(convert.numpy_to_image(img, "bgr8", header))
+            self.pub_info[name].publish(info)
+        odom_header = convert.make_header(self.cfg.odom_frame, out.odom_stamp)
+        self.pub_odom.publish(odometry_msg(out.odometry, odom_header, self.cfg.base_frame))
+        if out.truth is not None:
+            self.pub_truth.publish(String(data=out.truth))
 
 
 def run(argv: Sequence[str] | None = None, params_file: str | None = None) -> int:

@@ -13,7 +13,6 @@ ROS 2's ``ros2 param set`` does).
 
 from __future__ import annotations
 
-import json
 import math
 import threading
 import time
@@ -21,7 +20,7 @@ from typing import Any
 
 from markerservo.errors import MarkerServoError
 from markerservo.messages import Command, GripperAction
-from markerservo.ros.sim_core import anchor, truth_dict
+from markerservo.ros.sim_core import sim_step
 from markerservo.ros.throttle import Throttle
 from markerservo.ros1 import params
 from markerservo.ros1._rospy import require_rospy
@@ -144,23 +143,21 @@ class Ros1SimNode:
             self._warn(f"sim step failed: {type(exc).__name__}: {exc}")
 
     def _step(self) -> None:
-        sim = self.world.step(self.current_command())
-        self.t0, lag = anchor(self.t0, rospy.get_time(), sim.time, self.cfg.max_lag)
-        if lag > 0:
-            self._warn(f"the simulation runs slower than real time ({lag:.2f} s behind)",
-                       key="lag")  # fmt: skip
-        t0 = self.t0
-        if self.publish_images:
-            for name, img in sim.images.items():
-                header = convert.make_header(f"{name}_optical_frame", t0 + sim.stamps[name])
-                info = self.info_msgs[name]
-                info.header = header
-                self.pub_image[name].publish(convert.numpy_to_image(img, header))
-                self.pub_info[name].publish(info)
-        odom_header = convert.make_header(self.cfg.odom_frame, t0 + sim.time)
-        self.pub_odom.publish(convert.odometry_msg(sim.odometry, odom_header, self.cfg.base_frame))
-        if self.cfg.publish_truth:
-            self.pub_truth.publish(String(data=json.dumps(truth_dict(self.world, t0 + sim.time))))
+        out = sim_step(self.world, self.current_command(), self.t0, rospy.get_time, self.cfg.max_lag,
+                       self.publish_images, self.cfg.publish_truth)  # fmt: skip
+        self.t0 = out.t0
+        if out.warning:
+            self._warn(out.warning, key="lag")
+        for name, img, stamp in out.images:
+            header = convert.make_header(f"{name}_optical_frame", stamp)
+            info = self.info_msgs[name]
+            info.header = header
+            self.pub_image[name].publish(convert.numpy_to_image(img, header))
+            self.pub_info[name].publish(info)
+        odom_header = convert.make_header(self.cfg.odom_frame, out.odom_stamp)
+        self.pub_odom.publish(convert.odometry_msg(out.odometry, odom_header, self.cfg.base_frame))
+        if out.truth is not None:
+            self.pub_truth.publish(String(data=out.truth))
 
 
 def run(argv: list[str], params_file: str | None = None) -> int:
