@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from functools import lru_cache
 from typing import Any
 
 import cv2
@@ -50,18 +51,39 @@ def put_text(
     thicker stroke: from OpenCV 5 a thicker stroke also widens every glyph's advance, so
     the outline drifted away from the letters along the line.
     """
-    if img.ndim != 3 or img.shape[2] != 3:
-        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, color, 1, cv2.LINE_AA)
+    put_lines(img, [(text, org)], scale, color)
+
+
+def put_lines(
+    img: NDArray[np.uint8],
+    lines: Sequence[tuple[str, tuple[int, int]]],
+    scale: float = 0.5,
+    color: tuple[int, int, int] = WHITE,
+) -> None:
+    """``put_text`` of several (text, origin) lines at once: one mask and one blend for
+    the box around them all (the run video's HUD, drawn for every frame, on its thread).
+    The same pixels as one ``put_text`` a line where their boxes do not overlap."""
+    if not lines:
         return
-    (w, h), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
-    x, y = int(org[0]), int(org[1])
+    if img.ndim != 3 or img.shape[2] != 3:
+        for text, org in lines:
+            cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, color, 1, cv2.LINE_AA)
+        return
     pad = 3
-    x0, y0 = max(0, x - pad), max(0, y - h - pad)
-    x1, y1 = min(img.shape[1], x + w + pad), min(img.shape[0], y + base + pad)
+    boxes = []
+    for text, org in lines:
+        (w, h), base = text_size(text, scale)
+        x, y = int(org[0]), int(org[1])
+        boxes.append((text, x, y, x - pad, y - h - pad, x + w + pad, y + base + pad))
+    x0, y0 = max(0, min(b[3] for b in boxes)), max(0, min(b[4] for b in boxes))
+    x1 = min(img.shape[1], max(b[5] for b in boxes))
+    y1 = min(img.shape[0], max(b[6] for b in boxes))
     if x1 <= x0 or y1 <= y0:
         return
     mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
-    cv2.putText(mask, text, (x - x0, y - y0), cv2.FONT_HERSHEY_SIMPLEX, scale, 255, 1, cv2.LINE_AA)
+    for text, x, y, *_ in boxes:
+        cv2.putText(mask, text, (x - x0, y - y0), cv2.FONT_HERSHEY_SIMPLEX, scale, 255, 1,
+                    cv2.LINE_AA)  # fmt: skip
     outline = cv2.dilate(mask, _OUTLINE_KERNEL)
     roi = img[y0:y1, x0:x1]
     # roi (1 - outline) + colour x text, in two OpenCV blends (NumPy float blending cost
@@ -94,9 +116,16 @@ FONT = cv2.FONT_HERSHEY_SIMPLEX
 LABEL_PAD = 3  # px of background around a label's text
 
 
+@lru_cache(maxsize=256)
+def text_size(text: str, scale: float) -> tuple[tuple[int, int], int]:
+    """``cv2.getTextSize`` (~20 us a call), kept: a video's legend and labels recur."""
+    (w, h), base = cv2.getTextSize(text, FONT, scale, 1)
+    return (int(w), int(h)), int(base)
+
+
 def label_size(text: str, scale: float = 0.5) -> tuple[int, int]:
     """Width and height (px) of a label's box: its text plus the padding."""
-    (w, h), base = cv2.getTextSize(text, FONT, scale, 1)
+    (w, h), base = text_size(text, scale)
     return w + 2 * LABEL_PAD, h + base + 2 * LABEL_PAD
 
 
@@ -169,7 +198,7 @@ def draw_label(
         return
     roi = img[y0:y1, x0:x1]
     roi[:] = (roi * 0.3).astype(np.uint8)
-    (_, h), _ = cv2.getTextSize(text, FONT, scale, 1)
+    (_, h), _ = text_size(text, scale)
     org = (rect[0] + LABEL_PAD, rect[1] + LABEL_PAD + h)
     cv2.putText(img, text, org, FONT, scale, color, 1, cv2.LINE_AA)
 
@@ -205,7 +234,21 @@ def draw_detections(
     image and do not overlap each other nor ``avoid`` (:func:`place_labels`), the
     highlighted marker's first.
     """
-    img = as_bgr(image)
+    return draw_detections_on(as_bgr(image), detections, poses, camera, highlight, labels,
+                               avoid, scale)  # fmt: skip
+
+
+def draw_detections_on(
+    img: NDArray[np.uint8],
+    detections: Sequence[Detection],
+    poses: Sequence[MarkerPose],
+    camera: CameraModel | None,
+    highlight: int | None,
+    labels: Mapping[tuple[str, int], str] | None,
+    avoid: Sequence[Rect],
+    scale: float,
+) -> NDArray[np.uint8]:
+    """``draw_detections`` on ``img`` itself (a copy the caller made)."""
     by_id = {(p.detection.dictionary, p.id): p for p in poses}
     order = sorted(detections, key=lambda d: (d.id != highlight, float(d.center[0])))
     for d in order:
@@ -239,6 +282,5 @@ def draw_hud(
     """Status lines in the top-left corner (state, errors, commanded v/w)."""
     x, y = origin
     step = int(22 * scale / 0.5)
-    for i, line in enumerate(lines):
-        put_text(img, line, (x, y + i * step), scale)
+    put_lines(img, [(line, (x, y + i * step)) for i, line in enumerate(lines)], scale)
     return img

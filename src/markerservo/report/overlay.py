@@ -13,12 +13,19 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from markerservo.camera import CameraModel
-from markerservo.draw import Rect, as_bgr, draw_detections, draw_hud, draw_label, label_size
+from markerservo.draw import (
+    Rect,
+    as_bgr,
+    draw_detections_on,
+    draw_hud,
+    draw_label,
+    label_size,
+    text_size,
+)
 from markerservo.markers import Detection
 from markerservo.messages import Command, MarkerObservation
 from markerservo.pose import MarkerPose
@@ -122,17 +129,16 @@ def annotate(
     lines = hud_lines(state, command, telemetry, t, None if target is None else target.x_R)
     scale = float(np.clip(img.shape[1] / 1280.0, 0.4, 1.0))
     step = int(22 * scale / 0.5)
-    width = int(max(cv2.getTextSize(s, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0] for s in lines))
+    width = max(text_size(s, scale)[0][0] for s in lines)
     x0, y0 = 4, 4
     x1 = min(img.shape[1] - 1, x0 + width + 14)
     y1 = min(img.shape[0] - 1, y0 + step * len(lines) + 6)
     legend = legend_line(onboard, d_desired)
     lw, lh = label_size(legend, scale * 0.9)
     legend_rect: Rect = (4, img.shape[0] - 4 - lh, 4 + lw, img.shape[0] - 4)
-    img = draw_detections(
+    img = draw_detections_on(
         img, detections, poses, camera, highlight,
-        labels=base_link_labels(markers) if markers else None,
-        avoid=[(x0, y0, x1, y1), legend_rect], scale=scale,
+        base_link_labels(markers) if markers else None, [(x0, y0, x1, y1), legend_rect], scale,
     )  # fmt: skip
     roi = img[y0:y1, x0:x1]
     roi[:] = (roi * 0.45).astype(np.uint8)  # darken in place: a translucent panel
