@@ -137,7 +137,12 @@ def test_ctrl_c_keeps_the_finished_runs_and_exits_130(jobs: str, tmp_path: Path)
     workers = _children(proc.pid)
     assert len(workers) == (2 if jobs == "2" else 0)
     proc.send_signal(signal.SIGINT)
-    _, rest_err = proc.communicate(timeout=60)
+    # the rest through the same reader: the lines it read ahead with the first one (a run
+    # finished just after it) are in its buffer, which communicate() would skip
+    rest_err = proc.stderr.read()
+    assert proc.stdout is not None
+    proc.stdout.read()
+    proc.wait(timeout=60)
     stderr = "".join(seen) + rest_err
     assert proc.returncode == 130, stderr
     finished = len(re.findall(r"^\[\s*\d+/12\]", stderr, re.M))
