@@ -301,6 +301,10 @@ def test_malformed_images_are_logged_and_the_node_keeps_answering() -> None:
 
         if not tn.spin_until(lambda: poses.messages, WAIT, step=pair, alive=proc.alive):
             _fail(proc, "no PoseArray after bad+good image pairs")
+        # and the diagnostics topic is matched too (discovery is per topic; a period's error
+        # counts published before it would be lost: the topic is volatile)
+        if not tn.spin_until(lambda: diag.messages, WAIT, alive=proc.alive):
+            _fail(proc, "no diagnostics")
 
         def errors(kind: str) -> int:
             return sum(_diag_fields(m)["errors"].get(kind, 0) for m in diag.messages)

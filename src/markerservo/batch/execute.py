@@ -4,15 +4,14 @@ simulator (``run_one``, in a worker) and the loop that gathers results as they f
 from __future__ import annotations
 
 import dataclasses
-import signal
-import threading
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import closing, contextmanager
+from collections.abc import Callable, Mapping, Sequence
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from markerservo import signals
 from markerservo.batch.backends import Backend
 from markerservo.batch.plan import RunSpec
 from markerservo.batch.table import row_of
@@ -52,31 +51,6 @@ def with_run_dirs(runs: Sequence[RunSpec], out: Path) -> list[RunSpec]:
             for r in runs]  # fmt: skip
 
 
-@contextmanager
-def deferred_interrupts() -> Iterator[None]:
-    """Ctrl-C, SIGTERM and SIGHUP inside the block take effect when it ends. Blocking the
-    signals (``signals.held``) is not enough here: the kernel may hand one to a thread
-    that does not block it (OpenCV's, a pool's), and Python then runs the handler in the
-    main thread mid-block; the handler itself is what must wait."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    got: list[int] = []
-    sigs = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-    old = {s: signal.signal(s, lambda signum, _frame: got.append(signum)) for s in sigs}
-    try:
-        yield
-    finally:
-        for s, handler in old.items():
-            signal.signal(s, handler)
-        if got:
-            handler = old[signal.Signals(got[0])]
-            if callable(handler):
-                handler(got[0], None)
-            elif handler == signal.SIG_DFL:
-                signal.raise_signal(got[0])
-
-
 @dataclass
 class Outcome:
     rows: list[dict[str, Any]]  # by run index
@@ -96,8 +70,9 @@ def execute(
         with closing(backend.run(fn, runs)) as results:
             for _i, row in results:
                 # an interrupt lands while runs run, never between a row and its progress
-                # line, nor halfway through the line (rich would write it again)
-                with deferred_interrupts():
+                # line, nor halfway through the line (rich would write it again); one a
+                # pool's thread takes waits as well (``signals.held``)
+                with signals.held():
                     rows.append(row)
                     if on_row is not None:
                         on_row(row, len(rows), len(runs))
