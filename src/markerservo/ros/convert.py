@@ -246,17 +246,15 @@ def camera_info_to_model(msg: Any, use_rectified: bool = False) -> CameraModel:
     """sensor_msgs/CameraInfo -> CameraModel (``fields.camera_model_of``: distortion models,
     rectified input, binning and ROI as image_geometry applies them)."""
     return fields.camera_model_of(
-        msg, msg.k, msg.d, msg.p, use_rectified,
-        calibrate="ros2 run camera_calibration cameracalibrator",
-    )  # fmt: skip
+        msg, use_rectified, calibrate="ros2 run camera_calibration cameracalibrator"
+    )
 
 
 def model_to_camera_info(model: CameraModel, header: Any = None) -> CameraInfo:
     """CameraModel -> sensor_msgs/CameraInfo (R = I, P = [K | 0], as a monocular camera)."""
-    msg, m = fields.fill_camera_info(CameraInfo(), model)
+    msg = fields.fill_camera_info(CameraInfo(), model)
     if header is not None:
         msg.header = header
-    msg.k, msg.d, msg.r, msg.p = m["K"], m["D"], m["R"], m["P"]
     return msg
 
 

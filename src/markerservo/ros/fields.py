@@ -1,8 +1,7 @@
 """Message fields both ROS generations share, duck-typed: ROS 1's ``geometry_msgs/Pose``,
 ``Twist`` and ``nav_msgs/Odometry`` have the fields ROS 2's have, so one function reads or
 fills either. ``sensor_msgs/CameraInfo`` differs only in the matrices' case (ROS 1's K, D,
-R, P are ROS 2's k, d, r, p): its functions take or give the matrices, the rest is read
-from the message. No message package is imported here (the two generations' packages have the
+R, P are ROS 2's k, d, r, p): its functions take ``upper`` for ROS 1. No message package is imported here (the two generations' packages have the
 same names and cannot both be imported); ``ros.convert`` and ``ros1.convert`` build the
 messages and hand them over.
 """
@@ -104,11 +103,15 @@ def _check_matrix(M: Mat, label: str, calibrate: str) -> None:
         )
 
 
+def _matrix(name: str, upper: bool) -> str:
+    return name.upper() if upper else name.lower()
+
+
 def camera_model_of(
-    info: Any, K: Any, D: Any, P: Any, use_rectified: bool = False,
+    info: Any, use_rectified: bool = False, upper: bool = False,
     calibrate: str = "the camera_calibration package's cameracalibrator",
 ) -> CameraModel:  # fmt: skip
-    """sensor_msgs/CameraInfo -> CameraModel, given its matrices ``K``, ``D``, ``P``.
+    """sensor_msgs/CameraInfo -> CameraModel (``upper``: ROS 1's K, D, P).
 
     Raw input (``use_rectified=False``): K with D and ``distortion_model`` (plumb_bob,
     rational_polynomial -> 8-coefficient plumb_bob, equidistant -> fisheye). Rectified input
@@ -118,15 +121,15 @@ def camera_model_of(
     MarkerServoError; ``calibrate`` names the tool that would calibrate the camera.
     """
     if use_rectified:
-        Pm = np.asarray(P, dtype=np.float64).reshape(3, 4)
+        Pm = np.asarray(getattr(info, _matrix("p", upper)), dtype=np.float64).reshape(3, 4)
         _check_matrix(Pm, "P (rectified projection)", calibrate)
         K = Pm[:, :3].copy()
         dist = np.zeros(5)
         model = "plumb_bob"
     else:
-        K = np.asarray(K, dtype=np.float64).reshape(3, 3).copy()
+        K = np.asarray(getattr(info, _matrix("k", upper)), dtype=np.float64).reshape(3, 3).copy()
         _check_matrix(K, "K", calibrate)
-        d = np.asarray(D, dtype=np.float64).reshape(-1)
+        d = np.asarray(getattr(info, _matrix("d", upper)), dtype=np.float64).reshape(-1)
         if not np.all(np.isfinite(d)):
             raise MarkerServoError(f"CameraInfo D is not finite: {d.tolist()}")
         dm = str(info.distortion_model).strip().lower()
@@ -167,10 +170,9 @@ def camera_model_of(
     )  # fmt: skip
 
 
-def fill_camera_info(info: M, model: CameraModel) -> tuple[M, dict[str, list[float]]]:
-    """``info``'s size and distortion model set from ``model``, and its matrices to set
-    (keys K, D, R, P; R = I and P = [K | 0], as a monocular camera): the caller writes them
-    in its generation's case."""
+def fill_camera_info(info: M, model: CameraModel, upper: bool = False) -> M:
+    """``info`` (a CameraInfo; ``upper``: ROS 1's) set from ``model``: R = I and P = [K | 0],
+    as a monocular camera."""
     msg: Any = info
     msg.width, msg.height = int(model.width or 0), int(model.height or 0)
     if model.model == "fisheye":
@@ -179,9 +181,7 @@ def fill_camera_info(info: M, model: CameraModel) -> tuple[M, dict[str, list[flo
         msg.distortion_model, d = "rational_polynomial", model.dist
     else:
         msg.distortion_model, d = "plumb_bob", np.pad(model.dist, (0, 5 - model.dist.size))
-    return info, {
-        "K": [float(x) for x in model.K.reshape(-1)],
-        "D": [float(x) for x in d],
-        "R": [float(x) for x in np.eye(3).reshape(-1)],
-        "P": [float(x) for x in np.hstack([model.K, np.zeros((3, 1))]).reshape(-1)],
-    }
+    for name, values in (("k", model.K), ("d", d), ("r", np.eye(3)),
+                         ("p", np.hstack([model.K, np.zeros((3, 1))]))):  # fmt: skip
+        setattr(msg, _matrix(name, upper), [float(x) for x in np.ravel(values)])
+    return info

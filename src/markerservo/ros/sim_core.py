@@ -77,13 +77,12 @@ def sim_step(
     odometry and the truth at the step's end."""
     sim = world.step(command)
     t0, lag = anchor(t0, clock(), sim.time, max_lag)
+    late = f"the simulation runs slower than real time ({lag:.2f} s behind)"
     return Outputs(
         t0=t0,
         images=[(n, img, t0 + sim.stamps[n]) for n, img in sim.images.items()] if images else [],
         odometry=sim.odometry,
         odom_stamp=t0 + sim.time,
         truth=json.dumps(truth_dict(world, t0 + sim.time)) if truth else None,
-        warning=f"the simulation runs slower than real time ({lag:.2f} s behind)"
-        if lag > 0
-        else None,
+        warning=late if lag > 0 else None,
     )

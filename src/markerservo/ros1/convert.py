@@ -85,17 +85,15 @@ def camera_info_to_model(msg: Any, use_rectified: bool = False) -> CameraModel:
     """sensor_msgs/CameraInfo (ROS 1: K, D, P) -> CameraModel, as ``ros.convert`` reads ROS
     2's (``fields.camera_model_of``)."""
     return fields.camera_model_of(
-        msg, msg.K, msg.D, msg.P, use_rectified,
-        calibrate="rosrun camera_calibration cameracalibrator.py",
-    )  # fmt: skip
+        msg, use_rectified, upper=True, calibrate="rosrun camera_calibration cameracalibrator.py"
+    )
 
 
 def model_to_camera_info(model: CameraModel, header: Header | None = None) -> CameraInfo:
     """CameraModel -> sensor_msgs/CameraInfo (R = I, P = [K | 0], a monocular camera)."""
-    msg, m = fields.fill_camera_info(CameraInfo(), model)
+    msg = fields.fill_camera_info(CameraInfo(), model, upper=True)
     if header is not None:
         msg.header = header
-    msg.K, msg.D, msg.R, msg.P = m["K"], m["D"], m["R"], m["P"]
     return msg
 
 
